@@ -249,7 +249,7 @@ impl RunConfig {
         }
     }
 
-    /// `w = 2, bypass on, ll cap 4096, limit 60 s`.
+    /// `w = 2, bypass on, ll cap 16384, limit 60 s`.
     pub fn describe(&self) -> String {
         let cap = self.ll_effort_cap.map_or("unlimited".to_string(), |c| c.to_string());
         format!(

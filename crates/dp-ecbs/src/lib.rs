@@ -22,7 +22,8 @@ use std::time::Instant;
 pub enum Distribution {
     /// Each child to a uniformly random thread (itself included), seeded per thread.
     Random { seed: u64 },
-    /// The first child stays; the second goes to thread `(i + 1) mod N`.
+    /// One child stays, the one FOCAL prefers (fewer conflicts, then lower cost, then
+    /// the first); the other goes to thread `(i + 1) mod N`.
     Deterministic,
 }
 

@@ -87,10 +87,15 @@ pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule
             }
             Ok(Expansion::Children(children)) => {
                 shared.add_live(children.len() as u64);
+                // The deterministic rule keeps the child FOCAL would take first (fewer
+                // conflicts, then lower cost; the first on a tie), so each thread dives
+                // as serial ECBS does, and hands the sibling to the next thread.
+                let keep =
+                    children.iter().enumerate().min_by_key(|(_, c)| (c.conflicts.len(), c.cost)).map_or(0, |(k, _)| k);
                 for (k, child) in children.into_iter().enumerate() {
                     let to = match &mut rng {
                         Some(r) => (r.next_u64() % n as u64) as usize,
-                        None if k == 0 => me,
+                        None if k == keep => me,
                         None => (me + 1) % n,
                     };
                     shared.add_bytes(child.bytes());

@@ -25,10 +25,13 @@ pub struct EcbsConfig {
     pub ll_effort_cap: Option<u64>,
 }
 
-/// The default [`EcbsConfig::ll_effort_cap`]. Measured on warehouse-20-40-10-2-2 (2000
-/// agents) and random-32-32-20 (300 agents): 1000-8000 are all near the best on both;
-/// uncapped is 5x slower on the warehouse and no better on the dense map.
-pub const DEFAULT_LL_EFFORT_CAP: u64 = 4096;
+/// The default [`EcbsConfig::ll_effort_cap`]. Measured by the `ll-cap` sweep
+/// (`data/experiments/ll-cap.toml`; docs/experiment-results.md) over random-32-32-20 at
+/// 300-400 agents, the 60x60 corner at 900-1100 and warehouse-20-40-10-2-2 at 2000-4000,
+/// 30 s: 16384 solved 16 of 18 runs, 4096 10 and 65536 13. Below 4096 the warehouse
+/// times out (2000 agents: 1024 and 256 fail in 60 s); 4096 is 1.6x faster at 2000-3000
+/// warehouse agents but fails at 4000 and on most dense points that 16384 solves.
+pub const DEFAULT_LL_EFFORT_CAP: u64 = 16384;
 
 impl Default for EcbsConfig {
     fn default() -> Self {
@@ -132,6 +135,13 @@ pub trait BeforeExpand {
     fn bytes(&self) -> u64 {
         0
     }
+
+    /// Builds the root in place of [`Expander::root`] (`None`: the expander's). It must
+    /// satisfy the same contract: every agent's path with its search's lower bound in
+    /// `lbs`, and `conflicts` exactly the conflicts of the paths.
+    fn root(&mut self, _ex: &mut Expander, _budget: &Budget) -> Option<Result<HlNode, Failure>> {
+        None
+    }
 }
 
 /// The plain ECBS step: nothing.
@@ -154,7 +164,7 @@ pub fn run(ex: &mut Expander, budget: &Budget, stats: &mut Stats) -> Outcome {
 pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mut impl BeforeExpand) -> Outcome {
     let instance = ex.problem.instance.clone();
     let w = ex.problem.w;
-    let root = match ex.root(budget) {
+    let root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
         Ok(r) => r,
         Err(Failure::Stopped(s)) => return s.into(),
         Err(Failure::NoPath) => return Outcome::Infeasible("an agent has no path at the root".into()),

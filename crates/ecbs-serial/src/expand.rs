@@ -155,15 +155,7 @@ impl Expander {
         }
         let conflicts = all_conflicts(&paths, &p.instance.goals, p.instance.grid.num_cells());
         self.counters.generated += 1;
-        Ok(HlNode {
-            lb: lbs.iter().map(|&l| l as u64).sum(),
-            cost: paths.iter().map(|p| p.len() as u64 - 1).sum(),
-            paths,
-            lbs,
-            conflicts,
-            constraints: None,
-            depth: 0,
-        })
+        Ok(HlNode::root(paths, lbs, conflicts))
     }
 
     /// Splits `node` on its chosen conflict, or bypasses. `lb_min` is the current global

@@ -37,6 +37,20 @@ pub struct HlNode {
 }
 
 impl HlNode {
+    /// A root: no constraints, the given paths with their searches' lower bounds, and
+    /// `conflicts` exactly the conflicts of the paths.
+    pub fn root(paths: Vec<SharedPath>, lbs: Vec<u32>, conflicts: Vec<Conflict>) -> HlNode {
+        HlNode {
+            lb: lbs.iter().map(|&l| l as u64).sum(),
+            cost: paths.iter().map(|p| p.len() as u64 - 1).sum(),
+            paths,
+            lbs,
+            conflicts,
+            constraints: None,
+            depth: 0,
+        }
+    }
+
     /// The constraints that apply to `agent`, newest first.
     pub fn constraints_of(&self, agent: u32) -> impl Iterator<Item = Constraint> + '_ {
         let mut link = self.constraints.as_deref();

@@ -2,10 +2,13 @@
 //! ECBS (Barer et al. 2014).
 //!
 //! States are `(cell, t)`. `f = t + h` with `h = max(dist(cell), earliest_goal - t)`, the
-//! BFS distance sharpened by the first time the goal may be accepted. Three heaps over
-//! one node arena: OPEN by `f` (for `f_min`, lazy deletion), PENDING by `f` (open nodes
-//! not yet admitted to FOCAL) and FOCAL by `(conflicts, f, deeper first, id)`. When
-//! `f_min` rises, newly admissible nodes move from PENDING to FOCAL; nothing is re-sorted.
+//! BFS distance sharpened by the first time the goal may be accepted. Over one node
+//! arena: OPEN as buckets by `f` (the heuristic is consistent, so a child's `f` is never
+//! below its parent's and `f_min` only rises: it is a pointer moving up over buckets, with
+//! closed nodes dropped lazily), and FOCAL as a heap by `(conflicts, f, deeper first,
+//! id)` packed into one `u128`. The buckets above `w * f_min` are the nodes not yet
+//! admitted to FOCAL: when `f_min` rises, the newly admissible buckets are walked once
+//! and their open nodes pushed to FOCAL; nothing is re-sorted.
 //! The search returns a path of cost `<= w * f_min` and `f_min` itself, a lower bound on
 //! the agent's optimal cost under its constraints.
 
@@ -90,18 +93,50 @@ struct Node {
 
 const NO_PARENT: u32 = u32::MAX;
 
-/// FOCAL order: conflicts, then f, then deeper (larger t) first, then node id.
-type FocalKey = (u32, u32, Reverse<u32>, u32);
+/// A heap entry `(major, minor, deeper (larger t) first, node id)` packed so that one
+/// integer comparison orders two entries. FOCAL's order is `(conflicts, f, ..)`; the A*
+/// order used past the effort cap is `(f, conflicts, ..)`.
+#[inline]
+fn pack(major: u32, minor: u32, t: u32, id: u32) -> u128 {
+    (major as u128) << 96 | (minor as u128) << 64 | ((u32::MAX - t) as u128) << 32 | id as u128
+}
+
+#[inline]
+fn focal_key(n: &Node, id: u32) -> u128 {
+    pack(n.conflicts, n.f, n.t, id)
+}
+
+#[inline]
+fn astar_key(n: &Node, id: u32) -> u128 {
+    pack(n.f, n.conflicts, n.t, id)
+}
+
+/// `(major, minor, node id)` of a packed entry.
+#[inline]
+fn unpack(key: u128) -> (u32, u32, u32) {
+    ((key >> 96) as u32, (key >> 64) as u32, key as u32)
+}
 
 /// Reusable search state: keep one per thread so that arenas, heaps and the visited
 /// table are allocated once (design.md section 8).
 #[derive(Debug, Default)]
 pub struct FocalSearch {
     nodes: Vec<Node>,
-    visited: HashMap<(u32, u32), u32>,
-    open: BinaryHeap<Reverse<(u32, Reverse<u32>, u32)>>,
-    pending: BinaryHeap<Reverse<(u32, u32)>>,
-    focal: BinaryHeap<Reverse<FocalKey>>,
+    /// `(t << 32 | cell)` -> node id.
+    visited: HashMap<u64, u32>,
+    /// `buckets[f - f_base]`: ids of the nodes generated with that `f` (closed ones are
+    /// dropped lazily from the top of the lowest bucket).
+    buckets: Vec<Vec<u32>>,
+    /// `f` of `buckets[0]` in the current search.
+    f_base: u32,
+    /// Buckets below this index hold no open node.
+    low: usize,
+    /// Buckets in use by the current search: `buckets[..used]`.
+    used: usize,
+    focal: BinaryHeap<Reverse<u128>>,
+    /// Open nodes in A* order, built when a search passes `8 * effort_cap` expansions.
+    astar: BinaryHeap<Reverse<u128>>,
+    astar_mode: bool,
     goal_visits: Vec<u32>,
     /// Totals over every search run with this object.
     pub counters: Counters,
@@ -117,45 +152,81 @@ impl FocalSearch {
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
         self.nodes.capacity() * size_of::<Node>()
-            + self.visited.capacity() * (size_of::<((u32, u32), u32)>() + 1)
-            + self.open.capacity() * size_of::<Reverse<(u32, Reverse<u32>, u32)>>()
-            + self.pending.capacity() * size_of::<Reverse<(u32, u32)>>()
-            + self.focal.capacity() * size_of::<Reverse<FocalKey>>()
+            + self.visited.capacity() * (size_of::<(u64, u32)>() + 1)
+            + self.buckets.iter().map(|b| b.capacity() * 4 + size_of::<Vec<u32>>()).sum::<usize>()
+            + (self.focal.capacity() + self.astar.capacity()) * size_of::<u128>()
             + self.goal_visits.capacity() * 4
     }
 
-    fn reset(&mut self) {
+    fn reset(&mut self, f_base: u32) {
         self.nodes.clear();
         self.visited.clear();
-        self.open.clear();
-        self.pending.clear();
+        self.buckets[..self.used].iter_mut().for_each(Vec::clear);
+        self.f_base = f_base;
+        self.low = 0;
+        self.used = 0;
         self.focal.clear();
+        self.astar.clear();
+        self.astar_mode = false;
     }
 
     fn push_node(&mut self, node: Node, threshold: u32) -> u32 {
         let id = self.nodes.len() as u32;
         self.nodes.push(node);
-        self.open.push(Reverse((node.f, Reverse(node.t), id)));
+        let b = (node.f - self.f_base) as usize;
+        if b >= self.buckets.len() {
+            self.buckets.resize_with(b + 1, Vec::new);
+        }
+        self.used = self.used.max(b + 1);
+        self.buckets[b].push(id);
         if node.f <= threshold {
             self.nodes[id as usize].in_focal = true;
-            self.focal.push(Reverse((node.conflicts, node.f, Reverse(node.t), id)));
-        } else {
-            self.pending.push(Reverse((node.f, id)));
+            self.focal.push(Reverse(focal_key(&node, id)));
+        }
+        if self.astar_mode {
+            self.astar.push(Reverse(astar_key(&node, id)));
         }
         self.counters.generated += 1;
         id
     }
 
-    /// Smallest f among open nodes, dropping closed entries from the top of OPEN.
+    /// Smallest f among open nodes, dropping closed entries from the top of the lowest
+    /// bucket.
     fn f_min(&mut self) -> Option<u32> {
-        while let Some(&Reverse((f, _, id))) = self.open.peek() {
-            if self.nodes[id as usize].closed {
-                self.open.pop();
-            } else {
-                return Some(f);
+        while self.low < self.used {
+            let bucket = &mut self.buckets[self.low];
+            while let Some(&id) = bucket.last() {
+                if self.nodes[id as usize].closed {
+                    bucket.pop();
+                } else {
+                    return Some(self.f_base + self.low as u32);
+                }
             }
+            self.low += 1;
         }
         None
+    }
+
+    /// Admits to FOCAL the open nodes with `old < f <= new` (thresholds).
+    fn admit(&mut self, old: u32, new: u32) {
+        let from = (old.saturating_add(1).max(self.f_base) - self.f_base) as usize;
+        let to = ((new.max(self.f_base) - self.f_base) as usize + 1).min(self.used);
+        for b in from..to {
+            for &id in &self.buckets[b] {
+                let n = &mut self.nodes[id as usize];
+                if !n.closed && !n.in_focal {
+                    n.in_focal = true;
+                    self.focal.push(Reverse(focal_key(n, id)));
+                }
+            }
+        }
+    }
+
+    /// Switches to A* order: every open node goes into the A* heap, and new nodes follow.
+    fn enter_astar_mode(&mut self) {
+        self.astar_mode = true;
+        let open = self.nodes.iter().enumerate().filter(|(_, n)| !n.closed);
+        self.astar.extend(open.map(|(id, n)| Reverse(astar_key(n, id as u32))));
     }
 
     /// Runs the search.
@@ -164,7 +235,6 @@ impl FocalSearch {
     /// last constraint a shortest path needs fewer steps than there are cells, so no
     /// optimal path is cut, and an agent that constraints have walled in fails quickly.
     pub fn search(&mut self, q: &Query<'_>) -> Result<Found, Failure> {
-        self.reset();
         let earliest = q.constraints.earliest_goal_time();
         let max_t = horizon(q.grid, q.constraints);
         let h = |c: Cell, t: u32| -> u32 {
@@ -175,6 +245,7 @@ impl FocalSearch {
         if h0 == UNREACHABLE || q.constraints.vertex_blocked(q.start, 0) {
             return Err(Failure::NoPath);
         }
+        self.reset(h0);
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
         let root = Node {
@@ -188,7 +259,7 @@ impl FocalSearch {
             terminal: false,
         };
         let root_id = self.push_node(root, threshold);
-        self.visited.insert((q.start.0, 0), root_id);
+        self.visited.insert(state_key(q.start, 0), root_id);
         let mut since_check = 0u32;
         let mut expanded_here = 0u64;
         let cap = q.effort_cap.unwrap_or(u64::MAX);
@@ -202,36 +273,27 @@ impl FocalSearch {
             let Some(f_min) = self.f_min() else { return Err(Failure::NoPath) };
             let new_threshold = threshold32(q.w, f_min);
             if new_threshold > threshold {
+                self.admit(threshold, new_threshold);
                 threshold = new_threshold;
-                while let Some(&Reverse((f, id))) = self.pending.peek() {
-                    if f > threshold {
-                        break;
-                    }
-                    self.pending.pop();
-                    let n = &mut self.nodes[id as usize];
-                    if !n.closed && !n.in_focal {
-                        n.in_focal = true;
-                        self.focal.push(Reverse((n.conflicts, n.f, Reverse(n.t), id)));
-                    }
-                }
             }
-            let id = if expanded_here >= cap.saturating_mul(8) {
-                // Far past the effort cap with no goal found yet: plain A* order (f,
-                // deeper first) reaches the goal in about a path length of expansions.
-                // Every node popped has f = f_min <= w * f_min, so the bound holds.
-                let Some(Reverse((_, _, id))) = self.open.pop() else { return Err(Failure::NoPath) };
-                id
-            } else {
-                let Some(Reverse((conf, _, _, id))) = self.focal.pop() else {
-                    // Every open node has f above w * f_min: impossible, as the node with
-                    // f_min is always admitted; treat as exhausted to be safe.
-                    return Err(Failure::NoPath);
-                };
-                if self.nodes[id as usize].conflicts != conf {
-                    continue; // stale entry
-                }
-                id
-            };
+            if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
+                self.enter_astar_mode();
+            }
+            // Far past the effort cap with no goal found yet: A* order (f, then fewer
+            // conflicts, then deeper first) reaches the goal in about a path length of
+            // expansions, on the least-conflicting of the shortest ways it tries. Every
+            // node popped has f = f_min <= w * f_min, so the bound holds. (Switching at
+            // 2 * cap made warehouse 2000 and 4000 agents time out; the conflicts in the
+            // A* order cut the low-level work at 4000 agents by a tenth.)
+            let heap = if self.astar_mode { &mut self.astar } else { &mut self.focal };
+            // FOCAL is never empty while OPEN is not (the node with f_min is always
+            // admitted); treat it as exhausted to be safe.
+            let Some(Reverse(key)) = heap.pop() else { return Err(Failure::NoPath) };
+            let (major, minor, id) = unpack(key);
+            let conflicts = if self.astar_mode { minor } else { major };
+            if self.nodes[id as usize].conflicts != conflicts {
+                continue; // stale entry
+            }
             let node = self.nodes[id as usize];
             if node.closed {
                 continue;
@@ -277,7 +339,7 @@ impl FocalSearch {
                 }
                 let conflicts = node.conflicts + q.cat.vertex_count(v, nt) + q.cat.edge_count(node.cell, v, nt);
                 let f = nt + hv;
-                match self.visited.entry((v.0, nt)) {
+                match self.visited.entry(state_key(v, nt)) {
                     Entry::Occupied(e) => {
                         let old = *e.get();
                         let o = &mut self.nodes[old as usize];
@@ -287,7 +349,10 @@ impl FocalSearch {
                         o.conflicts = conflicts;
                         o.parent = id;
                         if o.in_focal {
-                            self.focal.push(Reverse((conflicts, o.f, Reverse(o.t), old)));
+                            self.focal.push(Reverse(focal_key(o, old)));
+                        }
+                        if self.astar_mode {
+                            self.astar.push(Reverse(astar_key(o, old)));
                         }
                     }
                     Entry::Vacant(e) => {
@@ -342,6 +407,12 @@ impl FocalSearch {
         let cost = path.len() as u32 - 1;
         Found { path, cost, lb: f_min.min(cost), conflicts }
     }
+}
+
+/// The visited-table key of state `(cell, t)`.
+#[inline]
+fn state_key(cell: Cell, t: u32) -> u64 {
+    (t as u64) << 32 | cell.0 as u64
 }
 
 /// The largest integer cost admitted to FOCAL: `floor(w * lb)`, robust to rounding.

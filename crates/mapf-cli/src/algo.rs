@@ -27,7 +27,7 @@ pub enum Algo {
 pub enum DistributionArg {
     /// Each child to a random thread (seeded by --seed)
     Random,
-    /// One child stays, the other goes to the next thread
+    /// The child with fewer conflicts stays, the other goes to the next thread
     Deterministic,
 }
 

@@ -6,7 +6,7 @@
 //! ```text
 //! cargo run --release -p pb-ecbs --example pbbench -- [--reps N] [--limit SECS]
 //!     [--suite warehouse|shanghai|all] [--agents 1000,2000] [--solvers ecbs,pb1,pb2]
-//!     [--alpha A] [--windows K] [--batch B] [--root-cap C|none] [--w W]
+//!     [--alpha A] [--windows K] [--batch B] [--root-cap C|none] [--root-batch R] [--ll-cap C|none] [--w W]
 //!     [--scen N (warehouse scenario 10000agents-N, Shanghai seed N-1)]
 //! ```
 
@@ -17,7 +17,7 @@ use mapf_core::generate::random_instance;
 use mapf_core::movingai::{instance_from_scenario, read_map, read_scen};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
-use pb_ecbs::{DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs};
+use pb_ecbs::{DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -33,6 +33,8 @@ struct Args {
     windows: Option<usize>,
     batch: usize,
     root_cap: Option<u64>,
+    root_batch: usize,
+    ll_cap: Option<u64>,
     scen: u32,
     w: f64,
 }
@@ -48,6 +50,8 @@ fn parse_args() -> Result<Args, String> {
         windows: None,
         batch: DEFAULT_BATCH,
         root_cap: DEFAULT_ROOT_EFFORT_CAP,
+        root_batch: DEFAULT_ROOT_BATCH,
+        ll_cap: EcbsConfig::default().ll_effort_cap,
         scen: 1,
         w: 2.0,
     };
@@ -72,6 +76,11 @@ fn parse_args() -> Result<Args, String> {
                 let v = value()?;
                 a.root_cap = if v == "none" { None } else { Some(v.parse().map_err(|e| bad(format!("{e}")))?) };
             }
+            "--ll-cap" => {
+                let v = value()?;
+                a.ll_cap = if v == "none" { None } else { Some(v.parse().map_err(|e| bad(format!("{e}")))?) };
+            }
+            "--root-batch" => a.root_batch = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--scen" => a.scen = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--w" => a.w = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             other => return Err(format!("unknown flag {other}")),
@@ -116,7 +125,7 @@ fn instances(args: &Args) -> Result<Vec<Box<dyn Fn() -> Instance>>, String> {
 
 /// Runs solver `name`; returns its report and, for PB-ECBS, its phase counters.
 fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Result<(SolveReport, String), String> {
-    let ecbs = EcbsConfig { w: args.w, ..EcbsConfig::default() };
+    let ecbs = EcbsConfig { w: args.w, ll_effort_cap: args.ll_cap, ..EcbsConfig::default() };
     if name == "ecbs" {
         return Ok((Ecbs::new(ecbs).solve(inst, budget), String::new()));
     }
@@ -131,6 +140,7 @@ fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Resu
         windows: args.windows,
         batch: args.batch,
         root_effort_cap: args.root_cap,
+        root_batch: args.root_batch,
     };
     let mut pb = PbEcbs::new(config);
     let report = pb.solve(inst, budget);

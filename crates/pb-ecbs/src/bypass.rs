@@ -12,7 +12,7 @@ use crate::count::WindowCounter;
 use crate::select::Selector;
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
-use lowlevel::{Constraint, ConstraintSet, Failure, FocalSearch, Found, Query, SyncedCat, threshold_of};
+use lowlevel::{Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, Query, SyncedCat, threshold_of};
 use mapf_core::{Budget, Cell, Stop};
 use parking_lot::Mutex;
 use rayon::prelude::*;
@@ -42,7 +42,8 @@ pub struct PbCounters {
     /// conflicts).
     pub first_phase_searches: u64,
     pub first_phase_accepted: u64,
-    /// Low-level expansions of the root (serial, before the first phase).
+    /// Low-level searches and expansions of the root (built in parallel batches).
+    pub root_searches: u64,
     pub root_ll_expanded: u64,
     /// Low-level expansions of the phase's searches (the parallel part).
     pub bypass_ll_expanded: u64,
@@ -62,6 +63,35 @@ struct Worker {
     cons: ConstraintSet,
 }
 
+/// Plans `agent` under `constraints` against `cat` on the calling thread's scratch.
+/// Inside the pool each thread has its own scratch, so the lock is never contended;
+/// outside any pool (index `None`) everything runs on slot 0.
+fn plan_on_worker(
+    workers: &[Mutex<Worker>],
+    p: &Problem,
+    agent: usize,
+    constraints: &[Constraint],
+    cat: &Cat,
+    effort_cap: Option<u64>,
+    budget: &Budget,
+) -> Result<Found, Failure> {
+    let mut w = workers[rayon::current_thread_index().unwrap_or(0) % workers.len()].lock();
+    let Worker { search, cons } = &mut *w;
+    cons.reset(p.instance.goals[agent], constraints.iter().copied());
+    let q = Query {
+        grid: &p.instance.grid,
+        dist: &p.dist[agent],
+        start: p.instance.starts[agent],
+        goal: p.instance.goals[agent],
+        constraints: cons,
+        cat,
+        w: p.w,
+        budget: Some(budget),
+        effort_cap,
+    };
+    search.search(&q)
+}
+
 fn same(a: &SharedPath, b: &SharedPath) -> bool {
     Arc::ptr_eq(a, b)
 }
@@ -73,6 +103,10 @@ pub struct PhaseParams {
     pub alpha: usize,
     pub windows: usize,
     pub batch: usize,
+    /// Agents planned at once when the root is built (at least 1).
+    pub root_batch: usize,
+    /// Low-level effort cap of the root's searches (`None`: the expander's).
+    pub root_cap: Option<u64>,
 }
 
 /// The [`BeforeExpand`] step of PB-ECBS.
@@ -101,9 +135,8 @@ pub struct ParallelBypass {
     slot: Vec<u32>,
     selector: Selector,
     counter: WindowCounter,
-    /// The effort cap to put back into the expander after the root (see
-    /// [`ParallelBypass::set_root_effort_cap`]).
-    restore_cap: Option<Option<u64>>,
+    root_batch: usize,
+    root_cap: Option<u64>,
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
@@ -131,7 +164,8 @@ impl ParallelBypass {
             slot: vec![u32::MAX; n],
             selector: Selector::new(n, params.batch),
             counter: WindowCounter::new(cells, &problem.instance.goals, params.windows),
-            restore_cap: None,
+            root_batch: params.root_batch.max(1),
+            root_cap: params.root_cap,
             resolved_in_round: 0,
             started,
             counters: PbCounters::default(),
@@ -143,13 +177,44 @@ impl ParallelBypass {
         }
     }
 
-    /// Makes `ex` plan the root with effort cap `root_cap`; the first call of the hook
-    /// (right after the root) restores the expander's own cap. The cap changes only
-    /// which valid path a search returns, never a bound, so this trades a cheaper
-    /// serial root for more conflicts that the parallel rounds resolve.
-    pub fn set_root_effort_cap(&mut self, ex: &mut Expander, root_cap: u64) {
-        self.restore_cap = Some(ex.effort_cap);
-        ex.effort_cap = Some(root_cap);
+    /// The root, built in parallel: the agents in consecutive batches of `root_batch`,
+    /// each planned against the paths of every batch before its own (one CAT, frozen
+    /// while a batch's searches run on the pool). Agents of one batch do not see each
+    /// other; the bypass rounds resolve what that leaves. The batches do not depend on
+    /// the thread count, so neither does the root. The root's effort cap changes only
+    /// which valid path a search returns, never a bound.
+    fn build_root(&mut self, ex: &mut Expander, budget: &Budget) -> Result<HlNode, Failure> {
+        let p = self.problem.clone();
+        let n = p.agents();
+        let cap = self.root_cap.or(ex.effort_cap);
+        let mut cat = Cat::new(p.instance.grid.num_cells());
+        let mut paths: Vec<SharedPath> = Vec::with_capacity(n);
+        let mut lbs = Vec::with_capacity(n);
+        let mut path_bytes = 0u64;
+        for lo in (0..n).step_by(self.root_batch) {
+            let hi = (lo + self.root_batch).min(n);
+            let (workers, frozen) = (&self.workers, &cat);
+            let found: Vec<Result<Found, Failure>> = (lo..hi)
+                .into_par_iter()
+                .with_max_len(1)
+                .map(|a| plan_on_worker(workers, &p, a, &[], frozen, cap, budget))
+                .collect();
+            for f in found {
+                let f = f?;
+                path_bytes += (f.path.len() * std::mem::size_of::<Cell>()) as u64;
+                cat.add_path(&f.path);
+                lbs.push(f.lb);
+                paths.push(f.path.into());
+            }
+            // the memory budget also holds while the root is built (its table grows)
+            let held = || p.fixed_bytes() + path_bytes + cat.bytes() as u64 + self.bytes();
+            budget.check_held(0, held).map_err(Failure::Stopped)?;
+        }
+        self.counters.root_searches = n as u64;
+        self.counters.root_ll_expanded = self.ll_counters().expanded;
+        let conflicts = self.counter.count(&paths);
+        ex.counters.generated += 1;
+        Ok(HlNode::root(paths, lbs, conflicts))
     }
 
     /// Low-level expansions and generations of the phase's searches.
@@ -201,24 +266,7 @@ impl ParallelBypass {
             .zip(lists)
             .with_max_len(1)
             .map(|(&agent, list)| {
-                let a = agent as usize;
-                // Inside the pool each thread has its own scratch, so the lock is never
-                // contended; outside any pool (index None) everything runs on slot 0.
-                let mut w = workers[rayon::current_thread_index().unwrap_or(0) % workers.len()].lock();
-                let Worker { search, cons } = &mut *w;
-                cons.reset(p.instance.goals[a], list);
-                let q = Query {
-                    grid: &p.instance.grid,
-                    dist: &p.dist[a],
-                    start: p.instance.starts[a],
-                    goal: p.instance.goals[a],
-                    constraints: cons,
-                    cat,
-                    w: p.w,
-                    budget: Some(budget),
-                    effort_cap,
-                };
-                let found = search.search(&q)?;
+                let found = plan_on_worker(workers, p, agent as usize, &list, cat, effort_cap, budget)?;
                 // The CAT holds exactly the unpicked agents, so this finds every conflict
                 // with them (and perhaps some with picked agents' old paths: dropped).
                 let outside = conflicts_of(agent, &found.path, &node.paths, cat)
@@ -345,6 +393,10 @@ impl ParallelBypass {
 }
 
 impl BeforeExpand for ParallelBypass {
+    fn root(&mut self, ex: &mut Expander, budget: &Budget) -> Option<Result<HlNode, Failure>> {
+        Some(self.build_root(ex, budget))
+    }
+
     fn bytes(&self) -> u64 {
         let workers: usize = self.workers.iter().map(|w| w.lock().search.bytes()).sum();
         (self.cat.cat().bytes() + workers + self.view.capacity() * std::mem::size_of::<SharedPath>()) as u64
@@ -359,10 +411,6 @@ impl BeforeExpand for ParallelBypass {
     ) -> Result<(), Stop> {
         if self.first_call.is_none() {
             self.first_call = Some(self.started.elapsed());
-            self.counters.root_ll_expanded = ex.ll_counters().expanded;
-            if let Some(cap) = self.restore_cap.take() {
-                ex.effort_cap = cap;
-            }
         }
         if node.conflicts.len() < self.alpha {
             return Ok(());

@@ -46,4 +46,6 @@ pub mod select;
 pub mod solver;
 
 pub use bypass::PbCounters;
-pub use solver::{DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs, WINDOWS_PER_THREAD};
+pub use solver::{
+    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs, WINDOWS_PER_THREAD,
+};

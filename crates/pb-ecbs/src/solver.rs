@@ -20,8 +20,11 @@ pub const DEFAULT_ALPHA: usize = 8;
 /// The default [`PbConfig::batch`]. See `docs/pb-ecbs.md` for the measurements.
 pub const DEFAULT_BATCH: usize = 16;
 
+/// The default [`PbConfig::root_batch`]. See `docs/pb-ecbs.md`.
+pub const DEFAULT_ROOT_BATCH: usize = 32;
+
 /// The default [`PbConfig::root_effort_cap`]. See `docs/pb-ecbs.md`.
-pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = Some(64);
+pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = Some(4096);
 
 /// Parameters of PB-ECBS.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,9 +45,13 @@ pub struct PbConfig {
     /// so that every thread count gives the same result.
     pub batch: usize,
     /// Low-level effort cap of the root's searches; `None`: `ecbs.ll_effort_cap`, as in
-    /// serial ECBS. The root is serial; a smaller cap makes it cheaper and leaves more
-    /// conflicts to the parallel rounds.
+    /// serial ECBS. A smaller cap makes the root cheaper and leaves more conflicts to
+    /// the parallel rounds.
     pub root_effort_cap: Option<u64>,
+    /// Agents planned in parallel at once when the root is built (at least 1), each
+    /// against the agents of the batches before it. Independent of `threads`, so that
+    /// every thread count gives the same result; `1` plans the root as serial ECBS does.
+    pub root_batch: usize,
 }
 
 impl Default for PbConfig {
@@ -56,6 +63,7 @@ impl Default for PbConfig {
             windows: None,
             batch: DEFAULT_BATCH,
             root_effort_cap: DEFAULT_ROOT_EFFORT_CAP,
+            root_batch: DEFAULT_ROOT_BATCH,
         }
     }
 }
@@ -134,16 +142,20 @@ impl PbEcbs {
         let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w));
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
-        let params = PhaseParams { threads, alpha: c.alpha, windows: c.resolved_windows(), batch: c.batch };
+        let params = PhaseParams {
+            threads,
+            alpha: c.alpha,
+            windows: c.resolved_windows(),
+            batch: c.batch,
+            root_batch: c.root_batch,
+            root_cap: c.root_effort_cap,
+        };
         let mut hook = ParallelBypass::new(problem, params, t0);
-        if let Some(cap) = c.root_effort_cap {
-            hook.set_root_effort_cap(&mut ex, cap);
-        }
         let outcome = run_with(&mut ex, budget, stats, &mut hook);
         let (ll, pll) = (ex.ll_counters(), hook.ll_counters());
         stats.ll_expanded = ll.expanded + pll.expanded;
         stats.ll_generated = ll.generated + pll.generated;
-        stats.ll_searches = ex.counters.ll_searches + hook.counters.searches;
+        stats.ll_searches = ex.counters.ll_searches + hook.counters.searches + hook.counters.root_searches;
         stats.hl_expanded = ex.counters.expanded;
         stats.hl_generated = ex.counters.generated;
         stats.bypasses = ex.counters.bypasses;

@@ -63,7 +63,7 @@ fn phase_off_is_exactly_serial_ecbs() {
             let budget = Budget::unlimited().with_expansions(CAP);
             for w in [1.0, 1.5] {
                 let serial = Ecbs::new(EcbsConfig { w, ..EcbsConfig::default() }).solve(&inst, &budget);
-                let off = PbConfig { alpha: usize::MAX, root_effort_cap: None, ..config(w, 2) };
+                let off = PbConfig { alpha: usize::MAX, root_effort_cap: None, root_batch: 1, ..config(w, 2) };
                 let pb = PbEcbs::new(off).solve(&inst, &budget);
                 prop_assert_eq!(key(&pb), key(&serial), "w {}", w);
                 prop_assert_eq!(pb.stats.ll_expanded, serial.stats.ll_expanded);

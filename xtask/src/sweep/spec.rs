@@ -710,7 +710,7 @@ alpha = 4
         names.sort();
         assert_eq!(
             names,
-            ["dense", "dense-quick", "dense-threads", "dp-targets", "large", "large-quick", "pb-root-cap"]
+            ["dense", "dense-quick", "dense-threads", "dp-targets", "large", "large-quick", "ll-cap", "pb-root-cap"]
         );
     }
 }
