@@ -102,6 +102,8 @@ pub enum Rule {
     Random,
     /// One child stays, the other goes to the next thread.
     Deterministic,
+    /// Thread 0 runs serial ECBS and sends copies of the other children to the helpers.
+    Leader,
 }
 
 /// The algorithm of one run.
@@ -131,6 +133,7 @@ impl Algo {
                 let rule = match distribution {
                     Rule::Random => "random",
                     Rule::Deterministic => "deterministic",
+                    Rule::Leader => "leader",
                 };
                 ["--algo", "dp-ecbs", "--threads", &threads.to_string(), "--distribution", rule]
                     .map(String::from)
@@ -234,6 +237,7 @@ impl RunConfig {
                 let distribution = match distribution {
                     Rule::Random => Distribution::Random { seed: DISTRIBUTION_SEED },
                     Rule::Deterministic => Distribution::Deterministic,
+                    Rule::Leader => Distribution::Leader,
                 };
                 Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
             }

@@ -25,6 +25,12 @@ pub enum Distribution {
     /// One child stays, the one FOCAL prefers (fewer conflicts, then lower cost, then
     /// the first); the other goes to thread `(i + 1) mod N`.
     Deterministic,
+    /// Thread 0 keeps every child, so it follows serial ECBS's own search exactly, and
+    /// sends a copy of the child it would not dive into to the helpers in turn; a
+    /// helper keeps all its children. The helpers explore the branches serial ECBS
+    /// leaves for later, and whichever thread first pops a conflict-free node within
+    /// the bound ends the run. (Not one of the paper's rules.)
+    Leader,
 }
 
 /// Parameters of DP-ECBS.
@@ -39,7 +45,7 @@ pub struct DpConfig {
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Random { seed: 0 } }
+        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Deterministic }
     }
 }
 

@@ -26,8 +26,10 @@ pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule
         Distribution::Random { seed } => {
             Some(ChaCha8Rng::seed_from_u64(seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
         }
-        Distribution::Deterministic => None,
+        Distribution::Deterministic | Distribution::Leader => None,
     };
+    // The leader's next helper (the leader rule only).
+    let mut next_helper = 1;
     if me == 0 {
         match ex.root(budget) {
             Ok(root) => {
@@ -92,10 +94,22 @@ pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule
                 // as serial ECBS does, and hands the sibling to the next thread.
                 let keep =
                     children.iter().enumerate().min_by_key(|(_, c)| (c.conflicts.len(), c.cost)).map_or(0, |(k, _)| k);
+                if rule == Distribution::Leader && me == 0 && n > 1 {
+                    // A copy is one more live node; the original stays here.
+                    for (k, child) in children.iter().enumerate() {
+                        if k != keep {
+                            shared.add_live(1);
+                            shared.add_bytes(child.bytes());
+                            stats.sent += 1;
+                            shared.send(next_helper, child.clone());
+                            next_helper = next_helper % (n - 1) + 1;
+                        }
+                    }
+                }
                 for (k, child) in children.into_iter().enumerate() {
                     let to = match &mut rng {
                         Some(r) => (r.next_u64() % n as u64) as usize,
-                        None if k == keep => me,
+                        None if k == keep || rule == Distribution::Leader => me,
                         None => (me + 1) % n,
                     };
                     shared.add_bytes(child.bytes());

@@ -29,6 +29,9 @@ pub enum DistributionArg {
     Random,
     /// The child with fewer conflicts stays, the other goes to the next thread
     Deterministic,
+    /// Thread 0 runs serial ECBS and sends copies of the children it leaves for later to
+    /// the other threads
+    Leader,
 }
 
 /// The solver parameters of `mapf solve`, already range-checked by the parser.
@@ -67,6 +70,7 @@ pub fn build(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             let distribution = match params.distribution {
                 DistributionArg::Random => Distribution::Random { seed: params.seed },
                 DistributionArg::Deterministic => Distribution::Deterministic,
+                DistributionArg::Leader => Distribution::Leader,
             };
             Ok(Box::new(DpEcbs::new(DpConfig { ecbs: ecbs_config(params), threads: params.threads, distribution })))
         }

@@ -63,7 +63,7 @@ pub struct SolveArgs {
     pub alpha: usize,
 
     /// DP-ECBS: where the children of an expanded node go
-    #[arg(long, value_enum, default_value_t = DistributionArg::Random)]
+    #[arg(long, value_enum, default_value_t = DistributionArg::Deterministic)]
     pub distribution: DistributionArg,
 
     /// Turn bypass off (on by default): always split on a conflict

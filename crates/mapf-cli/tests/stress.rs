@@ -100,10 +100,10 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
     let dp = DpConfig {
         ecbs: random_ecbs_config(rng),
         threads: 1 + below(rng, 8) as usize,
-        distribution: if below(rng, 2) == 0 {
-            Distribution::Random { seed: rng.next_u64() }
-        } else {
-            Distribution::Deterministic
+        distribution: match below(rng, 3) {
+            0 => Distribution::Random { seed: rng.next_u64() },
+            1 => Distribution::Deterministic,
+            _ => Distribution::Leader,
         },
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];

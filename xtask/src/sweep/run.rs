@@ -265,10 +265,10 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
     let algo = match spec.algo {
         AlgoKind::DpEcbs => Algo::DpEcbs {
             threads: p.threads,
-            distribution: if p.distribution.as_deref() == Some("deterministic") {
-                Rule::Deterministic
-            } else {
-                Rule::Random
+            distribution: match p.distribution.as_deref() {
+                Some("random") => Rule::Random,
+                Some("leader") => Rule::Leader,
+                _ => Rule::Deterministic,
             },
         },
         AlgoKind::PbEcbs => {

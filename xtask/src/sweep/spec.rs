@@ -97,7 +97,7 @@ pub struct SolverSpec {
     pub bypass: bool,
     #[serde(default)]
     pub threads: Option<usize>,
-    /// DP-ECBS's rule: `random` (default) or `deterministic`.
+    /// DP-ECBS's rule: `deterministic` (default), `random` or `leader`.
     #[serde(default)]
     pub distribution: Option<String>,
     /// PB-ECBS's alpha (default: the solver's).
@@ -154,7 +154,7 @@ impl SolverSpec {
             bypass: self.bypass,
             threads: self.threads.unwrap_or(1),
             distribution: match self.algo {
-                AlgoKind::DpEcbs => Some(self.distribution.clone().unwrap_or_else(|| "random".into())),
+                AlgoKind::DpEcbs => Some(self.distribution.clone().unwrap_or_else(|| "deterministic".into())),
                 _ => None,
             },
             alpha: match self.algo {
@@ -202,9 +202,9 @@ impl SolverSpec {
             _ => {}
         }
         if let Some(d) = &self.distribution
-            && (self.algo != AlgoKind::DpEcbs || !matches!(d.as_str(), "random" | "deterministic"))
+            && (self.algo != AlgoKind::DpEcbs || !matches!(d.as_str(), "random" | "deterministic" | "leader"))
         {
-            bail!("solver {name}: distribution {d:?} is for dp-ecbs and is random or deterministic");
+            bail!("solver {name}: distribution {d:?} is for dp-ecbs and is deterministic, random or leader");
         }
         if (self.alpha.is_some() || self.root_cap.is_some()) && self.algo != AlgoKind::PbEcbs {
             bail!("solver {name}: alpha and root_cap are for pb-ecbs");
