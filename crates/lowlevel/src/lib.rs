@@ -2,11 +2,13 @@
 //! distance tables, constraint sets, the conflict-avoidance table and the space-time
 //! focal search.
 
+pub mod batch;
 pub mod cat;
 pub mod constraints;
 pub mod dist;
 pub mod focal;
 
+pub use batch::plan_in_batches;
 pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};
 pub use dist::{DistTable, UNREACHABLE, build_all, table_bytes};

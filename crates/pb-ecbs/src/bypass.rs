@@ -12,7 +12,9 @@ use crate::count::WindowCounter;
 use crate::select::Selector;
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
-use lowlevel::{Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, Query, SyncedCat, threshold_of};
+use lowlevel::{
+    Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, Query, SyncedCat, plan_in_batches, threshold_of,
+};
 use mapf_core::{Budget, Cell, Stop};
 use parking_lot::Mutex;
 use rayon::prelude::*;
@@ -90,6 +92,11 @@ fn plan_on_worker(
         effort_cap,
     };
     search.search(&q)
+}
+
+/// Bytes held by the workers' low-level scratch.
+fn workers_bytes(workers: &[Mutex<Worker>]) -> u64 {
+    workers.iter().map(|w| w.lock().search.bytes() as u64).sum()
 }
 
 fn same(a: &SharedPath, b: &SharedPath) -> bool {
@@ -187,29 +194,17 @@ impl ParallelBypass {
         let p = self.problem.clone();
         let n = p.agents();
         let cap = self.root_cap.or(ex.effort_cap);
-        let mut cat = Cat::new(p.instance.grid.num_cells());
-        let mut paths: Vec<SharedPath> = Vec::with_capacity(n);
-        let mut lbs = Vec::with_capacity(n);
-        let mut path_bytes = 0u64;
-        for lo in (0..n).step_by(self.root_batch) {
-            let hi = (lo + self.root_batch).min(n);
-            let (workers, frozen) = (&self.workers, &cat);
-            let found: Vec<Result<Found, Failure>> = (lo..hi)
-                .into_par_iter()
-                .with_max_len(1)
-                .map(|a| plan_on_worker(workers, &p, a, &[], frozen, cap, budget))
-                .collect();
-            for f in found {
-                let f = f?;
-                path_bytes += (f.path.len() * std::mem::size_of::<Cell>()) as u64;
-                cat.add_path(&f.path);
-                lbs.push(f.lb);
-                paths.push(f.path.into());
-            }
-            // the memory budget also holds while the root is built (its table grows)
-            let held = || p.fixed_bytes() + path_bytes + cat.bytes() as u64 + self.bytes();
-            budget.check_held(0, held).map_err(Failure::Stopped)?;
-        }
+        let workers = &self.workers;
+        let plan = |a: usize, cat: &Cat| plan_on_worker(workers, &p, a, &[], cat, cap, budget);
+        // the memory budget also holds while the root is built (its table grows)
+        let check = |cat: &Cat, done: &[Found]| {
+            let path_bytes: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
+            let held = || p.fixed_bytes() + (path_bytes + cat.bytes()) as u64 + workers_bytes(workers);
+            budget.check_held(0, held).map_err(Failure::Stopped)
+        };
+        let found = plan_in_batches(n, p.instance.grid.num_cells(), self.root_batch, plan, check)?;
+        let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
+        let paths: Vec<SharedPath> = found.into_iter().map(|f| f.path.into()).collect();
         self.counters.root_searches = n as u64;
         self.counters.root_ll_expanded = self.ll_counters().expanded;
         let conflicts = self.counter.count(&paths);
@@ -398,8 +393,8 @@ impl BeforeExpand for ParallelBypass {
     }
 
     fn bytes(&self) -> u64 {
-        let workers: usize = self.workers.iter().map(|w| w.lock().search.bytes()).sum();
-        (self.cat.cat().bytes() + workers + self.view.capacity() * std::mem::size_of::<SharedPath>()) as u64
+        workers_bytes(&self.workers)
+            + (self.cat.cat().bytes() + self.view.capacity() * std::mem::size_of::<SharedPath>()) as u64
     }
 
     fn before_expand(

@@ -1,0 +1,124 @@
+//! Planning many agents at once, each against the agents planned before it: the root of
+//! the parallel solvers (design.md sections 3 and 4).
+
+use crate::cat::Cat;
+use crate::focal::{Failure, Found};
+use rayon::prelude::*;
+
+/// Plans agents `0..n` in consecutive batches of `batch` (at least 1): every agent of a
+/// batch against the paths of all batches before it, through one CAT that is frozen
+/// while the batch's searches run in parallel on the current rayon pool and then takes
+/// the batch's paths. Agents of one batch do not see each other. The batches depend on
+/// `batch` only, not on the thread count, so neither does the result; `batch = 1` is
+/// the serial root (each agent sees every agent before it).
+///
+/// `plan(a, cat)` plans agent `a`; `after_batch(cat, paths_so_far)` runs after each
+/// batch (a budget check) and may stop the run. The first failure in agent order is
+/// returned.
+pub fn plan_in_batches(
+    n: usize,
+    cells: usize,
+    batch: usize,
+    plan: impl Fn(usize, &Cat) -> Result<Found, Failure> + Sync,
+    mut after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
+) -> Result<Vec<Found>, Failure> {
+    let batch = batch.max(1);
+    let mut cat = Cat::new(cells);
+    let mut out: Vec<Found> = Vec::with_capacity(n);
+    for lo in (0..n).step_by(batch) {
+        let hi = (lo + batch).min(n);
+        let frozen = &cat;
+        let found: Vec<Result<Found, Failure>> =
+            (lo..hi).into_par_iter().with_max_len(1).map(|a| plan(a, frozen)).collect();
+        for f in found {
+            let f = f?;
+            cat.add_path(&f.path);
+            out.push(f);
+        }
+        after_batch(&cat, &out)?;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ConstraintSet, DistTable, FocalSearch, Query, build_all};
+    use mapf_core::generate::{random_agents, random_map};
+    use mapf_core::{Cell, Grid};
+    use std::sync::Mutex;
+
+    const AGENTS: usize = 30;
+
+    /// A random 16x16 instance of 30 agents.
+    struct Setup {
+        grid: Grid,
+        starts: Vec<Cell>,
+        goals: Vec<Cell>,
+        dist: Vec<DistTable>,
+    }
+
+    impl Setup {
+        fn new() -> Setup {
+            let grid = random_map(16, 16, 0.2, 3).unwrap();
+            let (starts, goals) = random_agents(&grid, AGENTS, 3).unwrap();
+            let dist = build_all(&grid, &goals);
+            Setup { grid, starts, goals, dist }
+        }
+
+        fn plan(&self, search: &mut FocalSearch, a: usize, cat: &Cat) -> Result<Found, Failure> {
+            let cons = ConstraintSet::new(self.goals[a], []);
+            let (grid, dist, start, goal) = (&self.grid, &self.dist[a], self.starts[a], self.goals[a]);
+            let q =
+                Query { grid, dist, start, goal, constraints: &cons, cat, w: 2.0, budget: None, effort_cap: Some(512) };
+            search.search(&q)
+        }
+
+        /// Every agent planned with `batch`, on a pool of `threads`.
+        fn plan_all(&self, batch: usize, threads: usize) -> Vec<Found> {
+            let scratch: Vec<Mutex<FocalSearch>> = (0..threads).map(|_| Mutex::default()).collect();
+            let plan = |a: usize, cat: &Cat| {
+                let mut s = scratch[rayon::current_thread_index().unwrap_or(0) % threads].lock().unwrap();
+                self.plan(&mut s, a, cat)
+            };
+            let mut batches = 0;
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let out = pool.install(|| {
+                plan_in_batches(AGENTS, self.grid.num_cells(), batch, plan, |cat, done| {
+                    batches += 1;
+                    assert_eq!(cat.len(), done.len(), "the CAT holds every path planned so far");
+                    Ok(())
+                })
+            });
+            assert_eq!(batches, AGENTS.div_ceil(batch.max(1)));
+            let out = out.unwrap();
+            for (a, f) in out.iter().enumerate() {
+                assert_eq!((f.path[0], *f.path.last().unwrap()), (self.starts[a], self.goals[a]));
+            }
+            out
+        }
+    }
+
+    #[test]
+    fn batches_do_not_depend_on_the_thread_count() {
+        let s = Setup::new();
+        for batch in [1, 4, 32] {
+            assert_eq!(s.plan_all(batch, 1), s.plan_all(batch, 3), "batch {batch}");
+        }
+    }
+
+    #[test]
+    fn batch_one_plans_each_agent_against_all_before_it() {
+        let s = Setup::new();
+        let mut search = FocalSearch::new();
+        let mut cat = Cat::new(s.grid.num_cells());
+        let mut serial = Vec::new();
+        for a in 0..AGENTS {
+            let f = s.plan(&mut search, a, &cat).unwrap();
+            cat.add_path(&f.path);
+            serial.push(f);
+        }
+        assert_eq!(s.plan_all(1, 2), serial);
+        assert_ne!(s.plan_all(32, 2), serial, "one batch of all agents sees no one: some path differs");
+    }
+}
