@@ -179,12 +179,12 @@ impl FocalSearch {
         }
         self.used = self.used.max(b + 1);
         self.buckets[b].push(id);
-        if node.f <= threshold {
-            self.nodes[id as usize].in_focal = true;
-            self.focal.push(Reverse(focal_key(&node, id)));
-        }
+        // In A* mode FOCAL is never popped again: only the A* heap is fed.
         if self.astar_mode {
             self.astar.push(Reverse(astar_key(&node, id)));
+        } else if node.f <= threshold {
+            self.nodes[id as usize].in_focal = true;
+            self.focal.push(Reverse(focal_key(&node, id)));
         }
         self.counters.generated += 1;
         id
@@ -273,7 +273,9 @@ impl FocalSearch {
             let Some(f_min) = self.f_min() else { return Err(Failure::NoPath) };
             let new_threshold = threshold32(q.w, f_min);
             if new_threshold > threshold {
-                self.admit(threshold, new_threshold);
+                if !self.astar_mode {
+                    self.admit(threshold, new_threshold);
+                }
                 threshold = new_threshold;
             }
             if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
@@ -348,11 +350,10 @@ impl FocalSearch {
                         }
                         o.conflicts = conflicts;
                         o.parent = id;
-                        if o.in_focal {
-                            self.focal.push(Reverse(focal_key(o, old)));
-                        }
                         if self.astar_mode {
                             self.astar.push(Reverse(astar_key(o, old)));
+                        } else if o.in_focal {
+                            self.focal.push(Reverse(focal_key(o, old)));
                         }
                     }
                     Entry::Vacant(e) => {

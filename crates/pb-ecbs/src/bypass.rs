@@ -147,19 +147,18 @@ pub struct ParallelBypass {
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
-    started: Instant,
     pub counters: PbCounters,
     pub bypass_time: Duration,
     pub counting_time: Duration,
     /// The serial part of `bypass_time`: the acceptance checks.
     pub accept_time: Duration,
-    /// Time from the start of the run to the first call (distances and the root).
-    pub first_call: Option<Duration>,
+    /// Time spent building the root (`None` before it is built).
+    pub root_time: Option<Duration>,
 }
 
 impl ParallelBypass {
-    /// The phase for `problem`; `started` is when the run began (for the root's time).
-    pub fn new(problem: Arc<Problem>, params: PhaseParams, started: Instant) -> Self {
+    /// The phase for `problem`.
+    pub fn new(problem: Arc<Problem>, params: PhaseParams) -> Self {
         let n = problem.agents();
         let cells = problem.instance.grid.num_cells();
         ParallelBypass {
@@ -174,12 +173,11 @@ impl ParallelBypass {
             root_batch: params.root_batch.max(1),
             root_cap: params.root_cap,
             resolved_in_round: 0,
-            started,
             counters: PbCounters::default(),
             bypass_time: Duration::ZERO,
             counting_time: Duration::ZERO,
             accept_time: Duration::ZERO,
-            first_call: None,
+            root_time: None,
             problem,
         }
     }
@@ -191,6 +189,7 @@ impl ParallelBypass {
     /// the thread count, so neither does the root. The root's effort cap changes only
     /// which valid path a search returns, never a bound.
     fn build_root(&mut self, ex: &mut Expander, budget: &Budget) -> Result<HlNode, Failure> {
+        let t0 = Instant::now();
         let p = self.problem.clone();
         let n = p.agents();
         let cap = self.root_cap.or(ex.effort_cap);
@@ -198,8 +197,10 @@ impl ParallelBypass {
         let plan = |a: usize, cat: &Cat| plan_on_worker(workers, &p, a, &[], cat, cap, budget);
         // the memory budget also holds while the root is built (its table grows)
         let check = |cat: &Cat, done: &[Found]| {
-            let path_bytes: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
-            let held = || p.fixed_bytes() + (path_bytes + cat.bytes()) as u64 + workers_bytes(workers);
+            let held = || {
+                let paths: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
+                p.fixed_bytes() + (paths + cat.bytes()) as u64 + workers_bytes(workers)
+            };
             budget.check_held(0, held).map_err(Failure::Stopped)
         };
         let found = plan_in_batches(n, p.instance.grid.num_cells(), self.root_batch, plan, check)?;
@@ -209,6 +210,7 @@ impl ParallelBypass {
         self.counters.root_ll_expanded = self.ll_counters().expanded;
         let conflicts = self.counter.count(&paths);
         ex.counters.generated += 1;
+        self.root_time = Some(t0.elapsed());
         Ok(HlNode::root(paths, lbs, conflicts))
     }
 
@@ -404,9 +406,6 @@ impl BeforeExpand for ParallelBypass {
         ex: &mut Expander,
         budget: &Budget,
     ) -> Result<(), Stop> {
-        if self.first_call.is_none() {
-            self.first_call = Some(self.started.elapsed());
-        }
         if node.conflicts.len() < self.alpha {
             return Ok(());
         }

@@ -124,7 +124,7 @@ impl Solver for PbEcbs {
             {
                 // The OS refused the threads: the closest outcome is a resource limit.
                 Err(_) => Outcome::ResourceLimit(Limit::Memory),
-                Ok(pool) => pool.install(|| self.run(instance, budget, &mut stats, threads, started)),
+                Ok(pool) => pool.install(|| self.run(instance, budget, &mut stats, threads)),
             },
         };
         stats.status = Some(outcome.status());
@@ -135,7 +135,7 @@ impl Solver for PbEcbs {
 
 impl PbEcbs {
     /// The run proper, on a thread of the run's pool.
-    fn run(&mut self, instance: &Instance, budget: &Budget, stats: &mut Stats, threads: usize, t0: Instant) -> Outcome {
+    fn run(&mut self, instance: &Instance, budget: &Budget, stats: &mut Stats, threads: usize) -> Outcome {
         let c = &self.config;
         let t = Instant::now();
         // The distance tables are built with rayon, so on this pool's threads.
@@ -150,7 +150,7 @@ impl PbEcbs {
             root_batch: c.root_batch,
             root_cap: c.root_effort_cap,
         };
-        let mut hook = ParallelBypass::new(problem, params, t0);
+        let mut hook = ParallelBypass::new(problem, params);
         let outcome = run_with(&mut ex, budget, stats, &mut hook);
         let (ll, pll) = (ex.ll_counters(), hook.ll_counters());
         stats.ll_expanded = ll.expanded + pll.expanded;
@@ -162,8 +162,8 @@ impl PbEcbs {
         stats.phase_ms.insert("bypass".into(), ms(hook.bypass_time));
         stats.phase_ms.insert("bypass_accept".into(), ms(hook.accept_time));
         stats.phase_ms.insert("counting".into(), ms(hook.counting_time));
-        if let Some(d) = hook.first_call {
-            stats.phase_ms.insert("root".into(), ms(d) - stats.phase_ms["distances"]);
+        if let Some(d) = hook.root_time {
+            stats.phase_ms.insert("root".into(), ms(d));
         }
         self.last = Some(hook.counters.clone());
         outcome
