@@ -75,8 +75,8 @@ pub struct SolverArgs {
     /// DP-ECBS worker threads.
     #[arg(long, default_value_t = 1)]
     threads: usize,
-    /// DP-ECBS's rule for where children go.
-    #[arg(long, value_enum, default_value_t = Rule::Random)]
+    /// DP-ECBS's rule for where children go (default: the library's and the CLI's).
+    #[arg(long, value_enum, default_value_t = Rule::Deterministic)]
     distribution: Rule,
     /// PB-ECBS's alpha (default: the solver's).
     #[arg(long)]
@@ -499,6 +499,19 @@ mod tests {
         assert_eq!(dp.to_args()[6..], ["--algo", "dp-ecbs", "--threads", "2", "--distribution", "deterministic"]);
         assert!(ConfigArgs { w: 0.5, ..base.clone() }.resolve().is_err());
         assert!(ConfigArgs { time_limit: 0.0, ..base }.resolve().is_err());
+    }
+
+    #[test]
+    fn default_rule_is_the_libraries() {
+        #[derive(clap::Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            solver: SolverArgs,
+        }
+        let w = <Wrap as clap::Parser>::try_parse_from(["x", "--algo", "dp-ecbs", "--threads", "2"]).unwrap();
+        let Algo::DpEcbs { distribution, .. } = w.solver.resolve().unwrap() else { panic!("not dp-ecbs") };
+        assert_eq!(distribution, Rule::Deterministic);
+        assert_eq!(dp_ecbs::DpConfig::default().distribution, dp_ecbs::Distribution::Deterministic);
     }
 
     #[test]

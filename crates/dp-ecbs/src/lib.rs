@@ -94,6 +94,11 @@ impl Solver for DpEcbs {
                         .collect();
                     handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
                 });
+                let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
+                if let Some(root) = roots.into_iter().flatten().next() {
+                    stats.root_conflicts = root.conflicts;
+                    stats.phase_ms.insert("root".into(), root.ms);
+                }
                 for ex in &expanders {
                     let ll = ex.ll_counters();
                     stats.ll_expanded += ll.expanded;

@@ -16,8 +16,22 @@ use std::time::{Duration, Instant};
 /// How long an idle thread sleeps before it looks at the budget again.
 const IDLE_WAIT: Duration = Duration::from_millis(10);
 
-/// Runs thread `me` to the end of the search and returns its figures.
-pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule: Distribution) -> ThreadStats {
+/// How thread 0 built the root: its time and conflicts.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct RootFigures {
+    pub ms: f64,
+    pub conflicts: u64,
+}
+
+/// Runs thread `me` to the end of the search and returns its figures (thread 0's also
+/// say how it built the root, if it did).
+pub fn work(
+    me: usize,
+    shared: &Shared,
+    ex: &mut Expander,
+    budget: &Budget,
+    rule: Distribution,
+) -> (ThreadStats, Option<RootFigures>) {
     let n = shared.threads();
     let w = ex.problem.w;
     let mut stats = ThreadStats::default();
@@ -30,9 +44,13 @@ pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule
     };
     // The leader's next helper (the leader rule only).
     let mut next_helper = 1;
+    let mut root_figures = None;
     if me == 0 {
+        let t = Instant::now();
         match ex.root(budget) {
             Ok(root) => {
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                root_figures = Some(RootFigures { ms, conflicts: root.conflicts.len() as u64 });
                 shared.add_bytes(root.bytes());
                 open.push_node(root);
             }
@@ -124,5 +142,5 @@ pub fn work(me: usize, shared: &Shared, ex: &mut Expander, budget: &Budget, rule
             }
         }
     }
-    stats
+    (stats, root_figures)
 }

@@ -48,6 +48,8 @@ fn one_thread_equals_serial_ecbs() {
             assert_eq!(r.stats.hl_expanded, serial.stats.hl_expanded, "{}", inst.name);
             assert_eq!(r.stats.hl_generated, serial.stats.hl_generated, "{}", inst.name);
             assert_eq!(r.stats.ll_expanded, serial.stats.ll_expanded, "{}", inst.name);
+            assert_eq!(r.stats.root_conflicts, serial.stats.root_conflicts, "{}", inst.name);
+            assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
             assert_eq!(r.outcome.solution(), serial.outcome.solution(), "{}", inst.name);
         }
         compared += 1;
