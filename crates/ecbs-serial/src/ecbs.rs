@@ -164,11 +164,13 @@ pub fn run(ex: &mut Expander, budget: &Budget, stats: &mut Stats) -> Outcome {
 pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mut impl BeforeExpand) -> Outcome {
     let instance = ex.problem.instance.clone();
     let w = ex.problem.w;
+    let t = std::time::Instant::now();
     let root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
         Ok(r) => r,
         Err(Failure::Stopped(s)) => return s.into(),
         Err(Failure::NoPath) => return Outcome::Infeasible("an agent has no path at the root".into()),
     };
+    stats.phase_ms.insert("root".into(), t.elapsed().as_secs_f64() * 1e3);
     stats.root_conflicts = root.conflicts.len() as u64;
     let mut queue: FocalQueue<HlNode> = FocalQueue::new();
     let mut bytes = root.bytes();

@@ -123,6 +123,9 @@ pub struct Record {
     pub makespan: Option<u64>,
     #[serde(default)]
     pub hl_expanded: Option<u64>,
+    /// Time spent building the root (our solvers; part of `runtime_s`), seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_s: Option<f64>,
     #[serde(default)]
     pub ll_expanded: Option<u64>,
     /// Peak resident set size of the child, kB.
@@ -159,6 +162,13 @@ impl Record {
     pub fn hl_per_s(&self) -> Option<f64> {
         let hl = self.hl_expanded?;
         (self.runtime_s > 0.0).then(|| hl as f64 / self.runtime_s)
+    }
+
+    /// High-level expansions per second of the time after the root was built, when the
+    /// root's time is known: the rate of the tree search alone.
+    pub fn hl_per_s_after_root(&self) -> Option<f64> {
+        let (hl, after) = (self.hl_expanded?, self.runtime_s - self.root_s?);
+        (after > 0.0).then(|| hl as f64 / after)
     }
 }
 

@@ -43,6 +43,10 @@ struct Point {
     hl_expanded: Option<f64>,
     ll_expanded: Option<f64>,
     hl_per_s: Option<f64>,
+    /// Mean root time, and mean HL expansions per second after the root, over the runs
+    /// that report the root's time.
+    root_s: Option<f64>,
+    hl_per_s_after_root: Option<f64>,
     peak_rss_kb: Option<u64>,
 }
 
@@ -136,6 +140,8 @@ fn aggregate<'a>(experiment: &Experiment, records: &'a [Record]) -> Aggregate<'a
                     hl_expanded: mean(runs.iter().filter_map(|r| r.hl_expanded).map(|v| v as f64)),
                     ll_expanded: mean(runs.iter().filter_map(|r| r.ll_expanded).map(|v| v as f64)),
                     hl_per_s: mean(runs.iter().filter_map(|r| r.hl_per_s())),
+                    root_s: mean(runs.iter().filter_map(|r| r.root_s)),
+                    hl_per_s_after_root: mean(runs.iter().filter_map(|r| r.hl_per_s_after_root())),
                     peak_rss_kb: runs.iter().filter_map(|r| r.peak_rss_kb).max(),
                 });
             }
@@ -377,13 +383,13 @@ fn cell(text: &str) -> String {
 fn family_table(agg: &Aggregate, family: &str) -> String {
     let mut out = String::new();
     out.push_str(
-        "| agents | solver | runs | solved | success | mean time (s) | SOC/LB | HL exp | HL/s | peak RSS (MB) |\n",
+        "| agents | solver | runs | solved | success | mean time (s) | SOC/LB | HL exp | HL/s | root (s) | HL/s after root | peak RSS (MB) |\n",
     );
-    out.push_str("|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str("|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for p in agg.family_points(family) {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             p.agents,
             cell(&p.solver),
             p.runs,
@@ -393,6 +399,8 @@ fn family_table(agg: &Aggregate, family: &str) -> String {
             or_dash(p.soc_over_lb.map(|r| format!("{r:.4}"))),
             or_dash(p.hl_expanded.map(count)),
             or_dash(p.hl_per_s.map(|v| format!("{v:.0}"))),
+            or_dash(p.root_s.map(|t| format!("{t:.2}"))),
+            or_dash(p.hl_per_s_after_root.map(|v| format!("{v:.0}"))),
             or_dash(p.peak_rss_kb.map(|kb| format!("{:.1}", kb as f64 / 1024.0))),
         );
     }
@@ -508,7 +516,9 @@ fn summary_md(experiment: &Experiment, agg: &Aggregate, total: usize, plots: &[(
     out.push_str(
         "Mean time counts every run that did not solve its instance at the time limit; SOC/LB is the \
          mean over solved runs that report both; HL exp and HL/s are means over the runs that report them; \
-         peak RSS is the largest of the runs.\n\n",
+         root is the time our solvers spend building the root node (inside the run time), and HL/s after \
+         root the rate of the tree search alone (over the runs that report the root); peak RSS is the \
+         largest of the runs.\n\n",
     );
     out.push_str(&tables(agg));
 
@@ -648,6 +658,7 @@ threads = 2
             lb: solved.then_some(100),
             makespan: solved.then_some(20),
             hl_expanded: Some(100),
+            root_s: None,
             ll_expanded: Some(1000),
             peak_rss_kb: Some(2048),
             git_rev: Some("abc1234".into()),
@@ -693,6 +704,27 @@ threads = 2
         assert_eq!((empty.runs, empty.success(), empty.mean_time_s, empty.soc_over_lb), (0, None, None, None));
         let p = point(&agg, 20, "dp-t2");
         assert_eq!((p.success(), p.mean_time_s, p.hl_per_s), (Some(1.0), Some(3.0), Some(100.0 / 3.0)));
+        // no record here reports its root: no root figures
+        assert_eq!((p.root_s, p.hl_per_s_after_root), (None, None));
+    }
+
+    #[test]
+    fn root_time_gives_the_rate_after_the_root() {
+        let e = experiment();
+        let mut a = record("ecbs", 10, 0, RunStatus::Solved, 3.0);
+        a.root_s = Some(1.0);
+        let mut b = record("ecbs", 10, 1, RunStatus::Timeout, 10.0);
+        b.root_s = Some(5.0);
+        // a record without the root's time (an old one, or another solver's) is left out
+        let c = record("ecbs", 10, 2, RunStatus::Solved, 2.0);
+        let records = [a, b, c];
+        let agg = aggregate(&e, &records);
+        let p = point(&agg, 10, "ecbs");
+        assert_eq!(p.root_s, Some(3.0));
+        // 100 expansions in 3 - 1 = 2 s and in 10 - 5 = 5 s: 50 and 20 per second
+        assert_eq!(p.hl_per_s_after_root, Some(35.0));
+        let table = family_table(&agg, "room");
+        assert!(table.contains("| 3.00 | 35 |"), "{table}");
     }
 
     #[test]
@@ -787,7 +819,10 @@ threads = 2
         assert!(summary.contains("![room-runtime.svg](room-runtime.svg)"));
         assert!(summary.contains("![room-threads.svg](room-threads.svg)"));
         // ecbs at 20 agents: 3 runs, 1 solved; times 1 (solved), 10 (timeout), 10 (crashed).
-        assert!(summary.contains("| 20 | ecbs | 3 | 1 | 33.3% | 7.000 | 1.1000 | 100 | 400 | 2.0 |"), "{summary}");
+        assert!(
+            summary.contains("| 20 | ecbs | 3 | 1 | 33.3% | 7.000 | 1.1000 | 100 | 400 | - | - | 2.0 |"),
+            "{summary}"
+        );
         assert!(summary.contains("| family | agents | ecbs (1 thr) | dp-t1 (1 thr) | dp-t2 (2 thr) |"));
 
         let expansions = std::fs::read_to_string(dir.join("expansions.md")).expect("expansions.md is written");
@@ -801,8 +836,8 @@ threads = 2
         let records = vec![record("dp-t1", 10, 0, RunStatus::Solved, 2.0)];
         let tables = summary_tables(&e, &records);
         assert!(tables.starts_with("### room\n"));
-        assert!(tables.contains("| 10 | dp-t1 | 1 | 1 | 100% | 2.000 | 1.1000 | 100 | 50 | 2.0 |"), "{tables}");
-        assert!(tables.contains("| 20 | dp-t2 | 0 | 0 | - | - | - | - | - | - |"), "{tables}");
+        assert!(tables.contains("| 10 | dp-t1 | 1 | 1 | 100% | 2.000 | 1.1000 | 100 | 50 | - | - | 2.0 |"), "{tables}");
+        assert!(tables.contains("| 20 | dp-t2 | 0 | 0 | - | - | - | - | - | - | - | - |"), "{tables}");
         assert_eq!(tables.lines().filter(|l| l.starts_with("| 10 ") || l.starts_with("| 20 ")).count(), 6);
     }
 
@@ -835,7 +870,7 @@ threads = 2
         assert!(files.contains(&dir.join("odd_family_name-threads.png")), "{files:?}");
         assert!(!dir.join("odd_family_name-soc-lb.svg").exists());
         let summary = std::fs::read_to_string(dir.join("summary.md")).expect("summary.md is written");
-        assert!(summary.contains("| 7 | ecbs | 1 | 0 | 0% | 10.000 | - | - | - | 2.0 |"), "{summary}");
+        assert!(summary.contains("| 7 | ecbs | 1 | 0 | 0% | 10.000 | - | - | - | - | - | 2.0 |"), "{summary}");
         let expansions = std::fs::read_to_string(dir.join("expansions.md")).expect("expansions.md is written");
         assert!(expansions.contains("| odd family/name | 7 | - | - | - |"), "{expansions}");
         std::fs::remove_dir_all(&dir).expect("the test directory is removed");
