@@ -34,7 +34,7 @@ fn check_report(inst: &Instance, r: &SolveReport, w: f64) {
 
 #[test]
 fn one_thread_equals_serial_ecbs() {
-    let mut compared = 0;
+    let (mut compared, mut with_root_conflicts) = (0, 0);
     for seed in 0..12 {
         let Some(inst) = instance(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
@@ -53,8 +53,10 @@ fn one_thread_equals_serial_ecbs() {
             assert_eq!(r.outcome.solution(), serial.outcome.solution(), "{}", inst.name);
         }
         compared += 1;
+        with_root_conflicts += usize::from(serial.stats.root_conflicts > 0);
     }
     assert!(compared >= 10, "too few instances generated: {compared}");
+    assert!(with_root_conflicts > 0, "no root had a conflict: the root_conflicts check compared zeros");
 }
 
 #[test]
@@ -67,6 +69,7 @@ fn parallel_runs_solve_and_stay_in_bound() {
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
                 assert_eq!(r.stats.per_thread.len(), threads);
+                assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
                 let sum: u64 = r.stats.per_thread.iter().map(|t| t.expanded).sum();
                 assert_eq!(sum, r.stats.hl_expanded);
                 let sent: u64 = r.stats.per_thread.iter().map(|t| t.sent).sum();

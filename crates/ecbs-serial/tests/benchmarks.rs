@@ -39,7 +39,7 @@ fn check(map: &str, scen: &str, k: usize) {
     assert_eq!(s.soc, Some(soc));
     assert!(lb <= soc && soc <= 2 * lb, "{}: SOC {soc}, LB {lb}", inst.name);
     let root_ms = s.phase_ms.get("root").copied().expect("the root's time is reported");
-    assert!(root_ms >= 0.0 && root_ms <= s.runtime_ms, "{}: root {root_ms} ms of {} ms", inst.name, s.runtime_ms);
+    assert!((0.0..=s.runtime_ms).contains(&root_ms), "{}: root {root_ms} ms of {} ms", inst.name, s.runtime_ms);
     eprintln!("{}: SOC {soc}, LB {lb}, {} HL expansions, {} LL expansions", inst.name, s.hl_expanded, s.ll_expanded);
 }
 

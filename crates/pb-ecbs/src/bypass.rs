@@ -152,8 +152,6 @@ pub struct ParallelBypass {
     pub counting_time: Duration,
     /// The serial part of `bypass_time`: the acceptance checks.
     pub accept_time: Duration,
-    /// Time spent building the root (`None` before it is built).
-    pub root_time: Option<Duration>,
 }
 
 impl ParallelBypass {
@@ -177,7 +175,6 @@ impl ParallelBypass {
             bypass_time: Duration::ZERO,
             counting_time: Duration::ZERO,
             accept_time: Duration::ZERO,
-            root_time: None,
             problem,
         }
     }
@@ -189,7 +186,6 @@ impl ParallelBypass {
     /// the thread count, so neither does the root. The root's effort cap changes only
     /// which valid path a search returns, never a bound.
     fn build_root(&mut self, ex: &mut Expander, budget: &Budget) -> Result<HlNode, Failure> {
-        let t0 = Instant::now();
         let p = self.problem.clone();
         let n = p.agents();
         let cap = self.root_cap.or(ex.effort_cap);
@@ -210,7 +206,6 @@ impl ParallelBypass {
         self.counters.root_ll_expanded = self.ll_counters().expanded;
         let conflicts = self.counter.count(&paths);
         ex.counters.generated += 1;
-        self.root_time = Some(t0.elapsed());
         Ok(HlNode::root(paths, lbs, conflicts))
     }
 

@@ -162,9 +162,6 @@ impl PbEcbs {
         stats.phase_ms.insert("bypass".into(), ms(hook.bypass_time));
         stats.phase_ms.insert("bypass_accept".into(), ms(hook.accept_time));
         stats.phase_ms.insert("counting".into(), ms(hook.counting_time));
-        if let Some(d) = hook.root_time {
-            stats.phase_ms.insert("root".into(), ms(d));
-        }
         self.last = Some(hook.counters.clone());
         outcome
     }

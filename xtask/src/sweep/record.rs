@@ -123,9 +123,14 @@ pub struct Record {
     pub makespan: Option<u64>,
     #[serde(default)]
     pub hl_expanded: Option<u64>,
-    /// Time spent building the root (our solvers; part of `runtime_s`), seconds.
+    /// Time spent building the root (our solvers, when the root was built; part of
+    /// `runtime_s`), seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_s: Option<f64>,
+    /// Time spent on the distance tables before the root (our solvers; part of
+    /// `runtime_s`), seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distances_s: Option<f64>,
     #[serde(default)]
     pub ll_expanded: Option<u64>,
     /// Peak resident set size of the child, kB.
@@ -164,10 +169,11 @@ impl Record {
         (self.runtime_s > 0.0).then(|| hl as f64 / self.runtime_s)
     }
 
-    /// High-level expansions per second of the time after the root was built, when the
-    /// root's time is known: the rate of the tree search alone.
+    /// High-level expansions per second of the run time left after the distance tables
+    /// and the root, when the root's time is known: the rate of the tree search.
     pub fn hl_per_s_after_root(&self) -> Option<f64> {
-        let (hl, after) = (self.hl_expanded?, self.runtime_s - self.root_s?);
+        let setup = self.root_s? + self.distances_s.unwrap_or(0.0);
+        let (hl, after) = (self.hl_expanded?, self.runtime_s - setup);
         (after > 0.0).then(|| hl as f64 / after)
     }
 }

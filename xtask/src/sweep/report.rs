@@ -516,8 +516,9 @@ fn summary_md(experiment: &Experiment, agg: &Aggregate, total: usize, plots: &[(
     out.push_str(
         "Mean time counts every run that did not solve its instance at the time limit; SOC/LB is the \
          mean over solved runs that report both; HL exp and HL/s are means over the runs that report them; \
-         root is the time our solvers spend building the root node (inside the run time), and HL/s after \
-         root the rate of the tree search alone (over the runs that report the root); peak RSS is the \
+         root is the time our solvers spend building the root node (inside the run time; runs stopped \
+         before the root was built report none), and HL/s after root the rate over the run time left \
+         after the distance tables and the root (over the runs that report the root); peak RSS is the \
          largest of the runs.\n\n",
     );
     out.push_str(&tables(agg));
@@ -659,6 +660,7 @@ threads = 2
             makespan: solved.then_some(20),
             hl_expanded: Some(100),
             root_s: None,
+            distances_s: None,
             ll_expanded: Some(1000),
             peak_rss_kb: Some(2048),
             git_rev: Some("abc1234".into()),
@@ -714,17 +716,21 @@ threads = 2
         let mut a = record("ecbs", 10, 0, RunStatus::Solved, 3.0);
         a.root_s = Some(1.0);
         let mut b = record("ecbs", 10, 1, RunStatus::Timeout, 10.0);
-        b.root_s = Some(5.0);
+        (b.root_s, b.distances_s) = (Some(4.0), Some(1.0));
         // a record without the root's time (an old one, or another solver's) is left out
         let c = record("ecbs", 10, 2, RunStatus::Solved, 2.0);
         let records = [a, b, c];
         let agg = aggregate(&e, &records);
         let p = point(&agg, 10, "ecbs");
-        assert_eq!(p.root_s, Some(3.0));
-        // 100 expansions in 3 - 1 = 2 s and in 10 - 5 = 5 s: 50 and 20 per second
+        assert_eq!(p.root_s, Some(2.5));
+        // 100 expansions in 3 - 1 = 2 s and in 10 - 4 - 1 = 5 s: 50 and 20 per second
         assert_eq!(p.hl_per_s_after_root, Some(35.0));
         let table = family_table(&agg, "room");
-        assert!(table.contains("| 3.00 | 35 |"), "{table}");
+        assert!(table.contains("| 2.50 | 35 |"), "{table}");
+        // a root that took the whole run leaves no rate
+        let mut d = record("ecbs", 10, 3, RunStatus::Timeout, 10.0);
+        d.root_s = Some(10.0);
+        assert_eq!(d.hl_per_s_after_root(), None);
     }
 
     #[test]

@@ -222,6 +222,7 @@ fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverSpec, machine
         makespan: None,
         hl_expanded: None,
         root_s: None,
+        distances_s: None,
         ll_expanded: None,
         peak_rss_kb: None,
         git_rev: machine.git_rev.clone(),
@@ -298,6 +299,7 @@ fn ours(r: &mut Record, outcome: ChildOutcome) {
             r.hl_expanded = Some(s.hl_expanded);
             r.ll_expanded = Some(s.ll_expanded);
             r.root_s = s.phase_ms.get("root").map(|ms| ms / 1e3);
+            r.distances_s = s.phase_ms.get("distances").map(|ms| ms / 1e3);
             r.peak_rss_kb = report.peak_rss_kb;
             r.status = match s.status {
                 Some(Status::Solved) => RunStatus::Solved,
