@@ -73,6 +73,13 @@ pub struct Counters {
     pub generated: u64,
 }
 
+/// At most this many entries (4 bytes each) in the dense part of the visited table: all
+/// of a 60x60 map's states up to t = 1165, a 340x164 warehouse's up to t = 108.
+pub const DENSE_ENTRIES: usize = 1 << 22;
+
+/// A search moves to the dense table when it generates this many nodes.
+pub const DENSE_AFTER: u32 = 8192;
+
 /// Nodes above this `t` are never generated; see [`FocalSearch::search`].
 fn horizon(grid: &Grid, constraints: &ConstraintSet) -> u32 {
     constraints.max_time().saturating_add(grid.num_cells() as u32).saturating_add(1)
@@ -122,8 +129,23 @@ fn unpack(key: u128) -> (u32, u32, u32) {
 #[derive(Debug, Default)]
 pub struct FocalSearch {
     nodes: Vec<Node>,
-    /// `(t << 32 | cell)` -> node id.
+    /// The visited table: `visited` maps `(t << 32 | cell)` to the node id. A search that
+    /// passes [`DENSE_AFTER`] nodes moves its states with `t < window` into
+    /// `dense[t * dense_cells + cell]` (node id + 1, 0: not visited) and keeps them
+    /// there: one load where a probe of a hash table too large for the cache was two
+    /// misses. Small searches stay in the hash table, which their few states keep in
+    /// cache. `dense` is sized to at most [`DENSE_ENTRIES`] and cleared through the node
+    /// list, so a search pays only for the states it generated.
     visited: HashMap<u64, u32>,
+    dense: Vec<u32>,
+    dense_cells: usize,
+    /// States with `t < window` are in `dense` (0 until the search moves there).
+    window: u32,
+    /// The search has passed `DENSE_AFTER` nodes (and moved, if the map is small
+    /// enough for a window).
+    dense_on: bool,
+    /// The last time the search may reach (what bounds the window).
+    max_t: u32,
     /// `buckets[f - f_base]`: ids of the nodes generated with that `f` (closed ones are
     /// dropped lazily from the top of the lowest bucket).
     buckets: Vec<Vec<u32>>,
@@ -153,14 +175,23 @@ impl FocalSearch {
         use std::mem::size_of;
         self.nodes.capacity() * size_of::<Node>()
             + self.visited.capacity() * (size_of::<(u64, u32)>() + 1)
+            + self.dense.capacity() * 4
             + self.buckets.iter().map(|b| b.capacity() * 4 + size_of::<Vec<u32>>()).sum::<usize>()
             + (self.focal.capacity() + self.astar.capacity()) * size_of::<u128>()
             + self.goal_visits.capacity() * 4
     }
 
-    fn reset(&mut self, f_base: u32) {
+    fn reset(&mut self, f_base: u32, cells: usize, max_t: u32) {
+        if self.window > 0 {
+            for n in &self.nodes {
+                if n.t < self.window && !n.terminal {
+                    self.dense[n.t as usize * self.dense_cells + n.cell.idx()] = 0;
+                }
+            }
+        }
         self.nodes.clear();
         self.visited.clear();
+        (self.dense_on, self.window, self.dense_cells, self.max_t) = (false, 0, cells, max_t);
         self.buckets[..self.used].iter_mut().for_each(Vec::clear);
         self.f_base = f_base;
         self.low = 0;
@@ -245,7 +276,7 @@ impl FocalSearch {
         if h0 == UNREACHABLE || q.constraints.vertex_blocked(q.start, 0) {
             return Err(Failure::NoPath);
         }
-        self.reset(h0);
+        self.reset(h0, q.grid.num_cells(), max_t);
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
         let root = Node {
@@ -341,43 +372,74 @@ impl FocalSearch {
                 }
                 let conflicts = node.conflicts + q.cat.vertex_count(v, nt) + q.cat.edge_count(node.cell, v, nt);
                 let f = nt + hv;
-                match self.visited.entry(state_key(v, nt)) {
-                    Entry::Occupied(e) => {
-                        let old = *e.get();
-                        let o = &mut self.nodes[old as usize];
-                        if o.closed || o.conflicts <= conflicts {
-                            continue;
-                        }
-                        o.conflicts = conflicts;
-                        o.parent = id;
-                        if self.astar_mode {
-                            self.astar.push(Reverse(astar_key(o, old)));
-                        } else if o.in_focal {
-                            self.focal.push(Reverse(focal_key(o, old)));
+                // One probe finds the state or claims it for a new node.
+                let new_id = self.nodes.len() as u32;
+                let seen = if nt < self.window {
+                    let e = &mut self.dense[nt as usize * self.dense_cells + v.idx()];
+                    let old = e.checked_sub(1);
+                    if old.is_none() {
+                        *e = new_id + 1;
+                    }
+                    old
+                } else {
+                    match self.visited.entry(state_key(v, nt)) {
+                        Entry::Occupied(e) => Some(*e.get()),
+                        Entry::Vacant(e) => {
+                            e.insert(new_id);
+                            None
                         }
                     }
-                    Entry::Vacant(e) => {
-                        let new_id = self.nodes.len() as u32;
-                        e.insert(new_id);
-                        let n = Node {
-                            cell: v,
-                            t: nt,
-                            f,
-                            conflicts,
-                            parent: id,
-                            closed: false,
-                            in_focal: false,
-                            terminal: false,
-                        };
-                        self.push_node(n, threshold);
-                        if v == q.goal && nt >= earliest && f <= threshold {
-                            let total = conflicts + self.goal_visits.get(nt as usize + 1).copied().unwrap_or(0);
-                            if best.is_none_or(|(c, _)| total < c) {
-                                best = Some((total, new_id));
-                            }
+                };
+                if let Some(old) = seen {
+                    let o = &mut self.nodes[old as usize];
+                    if o.closed || o.conflicts <= conflicts {
+                        continue;
+                    }
+                    o.conflicts = conflicts;
+                    o.parent = id;
+                    if self.astar_mode {
+                        self.astar.push(Reverse(astar_key(o, old)));
+                    } else if o.in_focal {
+                        self.focal.push(Reverse(focal_key(o, old)));
+                    }
+                } else {
+                    let n = Node {
+                        cell: v,
+                        t: nt,
+                        f,
+                        conflicts,
+                        parent: id,
+                        closed: false,
+                        in_focal: false,
+                        terminal: false,
+                    };
+                    self.push_node(n, threshold);
+                    if !self.dense_on && new_id >= DENSE_AFTER {
+                        self.go_dense();
+                    }
+                    if v == q.goal && nt >= earliest && f <= threshold {
+                        let total = conflicts + self.goal_visits.get(nt as usize + 1).copied().unwrap_or(0);
+                        if best.is_none_or(|(c, _)| total < c) {
+                            best = Some((total, new_id));
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// Moves the search's states with `t < window` into the dense table.
+    #[cold]
+    fn go_dense(&mut self) {
+        self.dense_on = true;
+        self.window = (DENSE_ENTRIES / self.dense_cells.max(1)).min(self.max_t as usize + 1) as u32;
+        let need = self.window as usize * self.dense_cells;
+        if self.dense.len() < need {
+            self.dense.resize(need, 0);
+        }
+        for (id, n) in self.nodes.iter().enumerate() {
+            if n.t < self.window && !n.terminal {
+                self.dense[n.t as usize * self.dense_cells + n.cell.idx()] = id as u32 + 1;
             }
         }
     }
@@ -451,20 +513,24 @@ mod tests {
         Fixture { grid, dist, start, goal }
     }
 
-    fn run(fx: &Fixture, cons: &[Constraint], cat: &Cat, w: f64) -> Result<Found, Failure> {
-        let cs = ConstraintSet::new(fx.goal, cons.iter().copied());
-        let q = Query {
+    /// The uncapped query of `fx` under `cs` against `cat`.
+    fn query<'a>(fx: &'a Fixture, cs: &'a ConstraintSet, cat: &'a Cat, w: f64) -> Query<'a> {
+        Query {
             grid: &fx.grid,
             dist: &fx.dist,
             start: fx.start,
             goal: fx.goal,
-            constraints: &cs,
+            constraints: cs,
             cat,
             w,
             budget: None,
             effort_cap: None,
-        };
-        FocalSearch::new().search(&q)
+        }
+    }
+
+    fn run(fx: &Fixture, cons: &[Constraint], cat: &Cat, w: f64) -> Result<Found, Failure> {
+        let cs = ConstraintSet::new(fx.goal, cons.iter().copied());
+        FocalSearch::new().search(&query(fx, &cs, cat, w))
     }
 
     fn coords(fx: &Fixture, p: &[Cell]) -> Vec<(u32, u32)> {
@@ -572,5 +638,47 @@ mod tests {
         assert_eq!(threshold_of(2.0, 7), 14);
         assert_eq!(threshold_of(1.5, 3), 4);
         assert_eq!(threshold_of(1.0, 0), 0);
+    }
+
+    /// An open `side` x `side` grid whose goal (the far corner) another agent visits
+    /// late, so that every way to the goal has a conflict and a w = 2 search without a
+    /// cap floods the conflict-free states (many more than `DENSE_AFTER`).
+    fn flood(side: usize) -> (Fixture, Cat) {
+        let row = ".".repeat(side);
+        let pic = vec![row; side].join("\n");
+        let s = side as u32 - 1;
+        let fx = fixture(&pic, (0, 0), (s, s));
+        let mut cat = Cat::new(fx.grid.num_cells());
+        let late: Vec<Cell> = std::iter::repeat_n(fx.grid.cell_at(s, s - 1).unwrap(), 4 * side)
+            .chain([fx.goal, fx.grid.cell_at(s - 1, s).unwrap()])
+            .collect();
+        cat.add_path(&late);
+        (fx, cat)
+    }
+
+    #[test]
+    fn one_scratch_gives_what_fresh_ones_give() {
+        // Floods (dense visited table) and small searches on grids of two sizes, in turns
+        // on one scratch: each must match a fresh scratch's result and work exactly.
+        let small = fixture("....\n.@@.\n....", (0, 0), (3, 2));
+        let small_cat = Cat::new(small.grid.num_cells());
+        let (big_a, cat_a) = flood(40);
+        let (big_b, cat_b) = flood(28);
+        let mut shared = FocalSearch::new();
+        let mut dense_used = 0;
+        for (fx, cat) in
+            [(&big_a, &cat_a), (&small, &small_cat), (&big_b, &cat_b), (&big_a, &cat_a), (&small, &small_cat)]
+        {
+            let cs = ConstraintSet::new(fx.goal, []);
+            let q = query(fx, &cs, cat, 2.0);
+            let mut fresh = FocalSearch::new();
+            let expect = fresh.search(&q).unwrap();
+            let before = shared.counters;
+            assert_eq!(shared.search(&q).unwrap(), expect);
+            let done = shared.counters.expanded - before.expanded;
+            assert_eq!(done, fresh.counters.expanded, "the same search, expansion for expansion");
+            dense_used += usize::from(shared.window > 0);
+        }
+        assert!(dense_used >= 3, "the floods used the dense table ({dense_used} of 3)");
     }
 }
