@@ -76,7 +76,7 @@ pub struct SolverArgs {
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// DP-ECBS's rule for where children go (default: the library's and the CLI's).
-    #[arg(long, value_enum, default_value_t = Rule::Deterministic)]
+    #[arg(long, value_enum, default_value_t = Rule::default())]
     distribution: Rule,
     /// PB-ECBS's alpha (default: the solver's).
     #[arg(long)]
@@ -94,16 +94,37 @@ enum AlgoName {
     PbEcbs,
 }
 
-/// DP-ECBS's distribution rule (`dp_ecbs::Distribution` without its seed).
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// DP-ECBS's distribution rule (`dp_ecbs::Distribution` without its seed). Its names
+/// (`random`, `deterministic`, `leader`) are the same on a child's command line, in
+/// experiment files and in records.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
     /// Each child to a random thread (seed [`DISTRIBUTION_SEED`]).
     Random,
-    /// One child stays, the other goes to the next thread.
+    /// One child stays, the other goes to the next thread (the default, as in the
+    /// library and the CLI).
+    #[default]
     Deterministic,
     /// Thread 0 runs serial ECBS and sends copies of the other children to the helpers.
     Leader,
+}
+
+impl Rule {
+    pub const ALL: [Rule; 3] = [Rule::Deterministic, Rule::Random, Rule::Leader];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Rule::Random => "random",
+            Rule::Deterministic => "deterministic",
+            Rule::Leader => "leader",
+        }
+    }
+
+    /// The rule called `name`, if any.
+    pub fn parse(name: &str) -> Option<Rule> {
+        Rule::ALL.into_iter().find(|r| r.name() == name)
+    }
 }
 
 /// The algorithm of one run.
@@ -130,12 +151,7 @@ impl Algo {
         match self {
             Algo::Ecbs => vec!["--algo".into(), "ecbs".into()],
             Algo::DpEcbs { threads, distribution } => {
-                let rule = match distribution {
-                    Rule::Random => "random",
-                    Rule::Deterministic => "deterministic",
-                    Rule::Leader => "leader",
-                };
-                ["--algo", "dp-ecbs", "--threads", &threads.to_string(), "--distribution", rule]
+                ["--algo", "dp-ecbs", "--threads", &threads.to_string(), "--distribution", distribution.name()]
                     .map(String::from)
                     .into()
             }
@@ -499,6 +515,17 @@ mod tests {
         assert_eq!(dp.to_args()[6..], ["--algo", "dp-ecbs", "--threads", "2", "--distribution", "deterministic"]);
         assert!(ConfigArgs { w: 0.5, ..base.clone() }.resolve().is_err());
         assert!(ConfigArgs { time_limit: 0.0, ..base }.resolve().is_err());
+    }
+
+    #[test]
+    fn rule_names_are_the_command_lines() {
+        for r in Rule::ALL {
+            assert_eq!(Rule::parse(r.name()), Some(r));
+            let clap_name = clap::ValueEnum::to_possible_value(&r).expect("a visible value");
+            assert_eq!(clap_name.get_name(), r.name());
+            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
+        }
+        assert_eq!(Rule::parse("sideways"), None);
     }
 
     #[test]

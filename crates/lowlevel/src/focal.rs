@@ -141,9 +141,6 @@ pub struct FocalSearch {
     dense_cells: usize,
     /// States with `t < window` are in `dense` (0 until the search moves there).
     window: u32,
-    /// The search has passed `DENSE_AFTER` nodes (and moved, if the map is small
-    /// enough for a window).
-    dense_on: bool,
     /// The last time the search may reach (what bounds the window).
     max_t: u32,
     /// `buckets[f - f_base]`: ids of the nodes generated with that `f` (closed ones are
@@ -183,15 +180,15 @@ impl FocalSearch {
 
     fn reset(&mut self, f_base: u32, cells: usize, max_t: u32) {
         if self.window > 0 {
-            for n in &self.nodes {
-                if n.t < self.window && !n.terminal {
-                    self.dense[n.t as usize * self.dense_cells + n.cell.idx()] = 0;
+            for i in 0..self.nodes.len() {
+                if let Some(d) = self.dense_index(&self.nodes[i]) {
+                    self.dense[d] = 0;
                 }
             }
         }
         self.nodes.clear();
         self.visited.clear();
-        (self.dense_on, self.window, self.dense_cells, self.max_t) = (false, 0, cells, max_t);
+        (self.window, self.dense_cells, self.max_t) = (0, cells, max_t);
         self.buckets[..self.used].iter_mut().for_each(Vec::clear);
         self.f_base = f_base;
         self.low = 0;
@@ -204,6 +201,9 @@ impl FocalSearch {
     fn push_node(&mut self, node: Node, threshold: u32) -> u32 {
         let id = self.nodes.len() as u32;
         self.nodes.push(node);
+        if id == DENSE_AFTER {
+            self.go_dense();
+        }
         let b = (node.f - self.f_base) as usize;
         if b >= self.buckets.len() {
             self.buckets.resize_with(b + 1, Vec::new);
@@ -414,9 +414,6 @@ impl FocalSearch {
                         terminal: false,
                     };
                     self.push_node(n, threshold);
-                    if !self.dense_on && new_id >= DENSE_AFTER {
-                        self.go_dense();
-                    }
                     if v == q.goal && nt >= earliest && f <= threshold {
                         let total = conflicts + self.goal_visits.get(nt as usize + 1).copied().unwrap_or(0);
                         if best.is_none_or(|(c, _)| total < c) {
@@ -428,20 +425,27 @@ impl FocalSearch {
         }
     }
 
-    /// Moves the search's states with `t < window` into the dense table.
+    /// Moves the search's states with `t < window` into the dense table (the map may be
+    /// too large for any window: then it stays 0 and everything stays hashed).
     #[cold]
     fn go_dense(&mut self) {
-        self.dense_on = true;
         self.window = (DENSE_ENTRIES / self.dense_cells.max(1)).min(self.max_t as usize + 1) as u32;
         let need = self.window as usize * self.dense_cells;
         if self.dense.len() < need {
             self.dense.resize(need, 0);
         }
-        for (id, n) in self.nodes.iter().enumerate() {
-            if n.t < self.window && !n.terminal {
-                self.dense[n.t as usize * self.dense_cells + n.cell.idx()] = id as u32 + 1;
+        for id in 0..self.nodes.len() {
+            if let Some(d) = self.dense_index(&self.nodes[id]) {
+                self.dense[d] = id as u32 + 1;
             }
         }
+    }
+
+    /// Where `n`'s state sits in the dense table, if it does (terminal copies share
+    /// their goal node's state and are never entered).
+    #[inline]
+    fn dense_index(&self, n: &Node) -> Option<usize> {
+        (n.t < self.window && !n.terminal).then(|| n.t as usize * self.dense_cells + n.cell.idx())
     }
 
     fn finish_with(&self, id: u32, conflicts: u32, f_min: u32) -> Found {

@@ -267,11 +267,8 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
     let algo = match spec.algo {
         AlgoKind::DpEcbs => Algo::DpEcbs {
             threads: p.threads,
-            distribution: match p.distribution.as_deref() {
-                Some("random") => Rule::Random,
-                Some("leader") => Rule::Leader,
-                _ => Rule::Deterministic,
-            },
+            // checked when the experiment was read
+            distribution: p.distribution.as_deref().and_then(Rule::parse).unwrap_or_default(),
         },
         AlgoKind::PbEcbs => {
             Algo::PbEcbs { threads: p.threads, alpha: p.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA), root_cap: p.root_cap }

@@ -2,7 +2,7 @@
 //! many instances per point, the limits. [`Experiment::tasks`] turns one into the
 //! deterministic task list that `run`, `--shard` and resume all agree on.
 
-use crate::bench_one::Source;
+use crate::bench_one::{Rule, Source};
 use crate::sweep::record::Params;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -154,7 +154,7 @@ impl SolverSpec {
             bypass: self.bypass,
             threads: self.threads.unwrap_or(1),
             distribution: match self.algo {
-                AlgoKind::DpEcbs => Some(self.distribution.clone().unwrap_or_else(|| "deterministic".into())),
+                AlgoKind::DpEcbs => Some(self.distribution.clone().unwrap_or_else(|| Rule::default().name().into())),
                 _ => None,
             },
             alpha: match self.algo {
@@ -202,9 +202,10 @@ impl SolverSpec {
             _ => {}
         }
         if let Some(d) = &self.distribution
-            && (self.algo != AlgoKind::DpEcbs || !matches!(d.as_str(), "random" | "deterministic" | "leader"))
+            && (self.algo != AlgoKind::DpEcbs || Rule::parse(d).is_none())
         {
-            bail!("solver {name}: distribution {d:?} is for dp-ecbs and is deterministic, random or leader");
+            let names: Vec<&str> = Rule::ALL.iter().map(|r| r.name()).collect();
+            bail!("solver {name}: distribution {d:?} is for dp-ecbs and is one of {}", names.join(", "));
         }
         if (self.alpha.is_some() || self.root_cap.is_some()) && self.algo != AlgoKind::PbEcbs {
             bail!("solver {name}: alpha and root_cap are for pb-ecbs");
