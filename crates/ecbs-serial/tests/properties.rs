@@ -13,6 +13,8 @@
 //! full, and [`w2_solves_the_known_hard_tiny_instances`] (ignored) keeps the strict check
 //! on the instances found so far. [`bypass_keeps_soc_within_w_times_lb`] pins instances
 //! on which ECBS with bypass returned SOC > w * LB.
+//! [`improving_keeps_plans_valid_bounded_and_never_worse`] checks the improvement after
+//! the search (`lowlevel::Improving`) on ECBS's plans.
 
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::reference::{ExactSolver, MAX_AGENTS};
@@ -470,4 +472,74 @@ fn bypass_keeps_soc_within_w_times_lb() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// What the improvement property saw.
+#[derive(Debug, Default)]
+struct ImproveTally {
+    solved: u64,
+    /// Runs whose SOC the improvement lowered, and those it brought to OPT.
+    lowered: u64,
+    to_opt: u64,
+}
+
+/// `lowlevel::Improving` around ECBS with w = 2 (a fixed number of replanning attempts,
+/// no clock): on tiny grids against the exact solver and on the larger grids, every
+/// improved plan is valid, never costs more than ECBS's own, keeps `SOC <= w * LB` with
+/// ECBS's LB, costs at least OPT, and two runs agree.
+#[test]
+fn improving_keeps_plans_valid_bounded_and_never_worse() {
+    use lowlevel::{ImproveConfig, Improving};
+    let config = EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP) };
+    let improving = || Improving {
+        inner: Ecbs::new(config.clone()),
+        config: ImproveConfig { time: std::time::Duration::ZERO, max_tries: Some(200), ..ImproveConfig::default() },
+    };
+    let tally = RefCell::new(ImproveTally::default());
+    let check = |case: Case, exact: bool| -> Result<(), TestCaseError> {
+        let inst = case.instance();
+        let budget = Budget::unlimited().with_expansions(CAP);
+        let plain = Ecbs::new(config.clone()).solve(&inst, &budget);
+        let first = improving().solve(&inst, &budget);
+        let second = improving().solve(&inst, &budget);
+        if first.outcome.solution() != second.outcome.solution() {
+            return fail("two improved runs differ".into());
+        }
+        let (Some(before), Some(_)) = (plain.stats.soc, check_solved(&inst, &config, &first)?) else {
+            if first.outcome.solution().is_some() || first.stats.status != plain.stats.status {
+                return fail(format!("ECBS ended {:?}, the improved run {:?}", plain.stats.status, first.stats.status));
+            }
+            return Ok(());
+        };
+        let soc = first.stats.soc.expect("checked above");
+        if soc > before || first.stats.lb != plain.stats.lb {
+            return fail(format!("SOC {before} -> {soc}, LB {:?} -> {:?}", plain.stats.lb, first.stats.lb));
+        }
+        let figures = first.stats.improve.as_ref().expect("an improved run reports what it did");
+        if figures.soc_before != before || figures.tried > 200 {
+            return fail(format!("figures {figures:?} after ECBS's SOC {before}"));
+        }
+        let mut t = tally.borrow_mut();
+        t.solved += 1;
+        t.lowered += u64::from(soc < before);
+        if exact && let Some(opt) = ExactSolver.solve(&inst, &Budget::unlimited()).stats.soc {
+            if soc < opt {
+                return fail(format!("SOC {soc} below OPT {opt}"));
+            }
+            t.to_opt += u64::from(soc == opt && before > opt);
+        }
+        Ok(())
+    };
+    let tiny = runner(TINY_CASES / 4).run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| check(case, true));
+    let large = runner(LARGE_CASES / 2).run(&cases(6..=8, 0.8, 2..=12, true), |case| check(case, false));
+    let t = tally.into_inner();
+    eprintln!("improving: {t:?}");
+    for r in [tiny, large] {
+        if let Err(e) = r {
+            panic!("{e}");
+        }
+    }
+    // ECBS at w = 2 leaves room on a good share of these plans: the check must be able
+    // to see the improvement work.
+    assert!(t.lowered * 20 >= t.solved && t.to_opt > 0, "the improvement should lower some plans: {t:?}");
 }

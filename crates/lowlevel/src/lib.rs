@@ -7,9 +7,13 @@ pub mod cat;
 pub mod constraints;
 pub mod dist;
 pub mod focal;
+pub mod improve;
+pub mod reserve;
 
 pub use batch::plan_in_batches;
 pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};
 pub use dist::{DistTable, UNREACHABLE, build_all, table_bytes};
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
+pub use improve::{ImproveConfig, Improving, improve};
+pub use reserve::{Reservations, Safe, ShortestSafe};

@@ -6,8 +6,10 @@ use crate::exit::{CliResult, Failure};
 use clap::ValueEnum;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig};
+use lowlevel::{ImproveConfig, Improving};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs};
+use std::time::Duration;
 
 /// The solvers `--algo` accepts.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -50,11 +52,23 @@ pub struct Params {
     pub distribution: DistributionArg,
     /// PB-ECBS: parallel bypass runs on nodes with at least this many conflicts.
     pub alpha: usize,
+    /// Time for improving the solution after the search (zero: none).
+    pub improve: Duration,
 }
 
 /// The solver `algo` with `params`, or a bad-input error when a parameter does not
 /// apply to it.
 pub fn build(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
+    let solver = search(algo, params)?;
+    if params.improve.is_zero() {
+        return Ok(solver);
+    }
+    let config = ImproveConfig { time: params.improve, seed: params.seed, ..ImproveConfig::default() };
+    Ok(Box::new(Improving { inner: solver, config }))
+}
+
+/// The search `algo` with `params`.
+fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
     match algo {
         Algo::Ecbs => {
             if params.threads != 1 {
@@ -102,6 +116,7 @@ mod tests {
             seed: 3,
             distribution: DistributionArg::Random,
             alpha: 1,
+            improve: Duration::ZERO,
         }
     }
 

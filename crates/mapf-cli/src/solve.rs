@@ -75,6 +75,13 @@ pub struct SolveArgs {
     #[arg(long, value_name = "N", default_value_t = ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP)]
     pub ll_cap: u64,
 
+    /// After a solution is found, spend up to SECONDS (within the time limit) improving
+    /// it: groups of agents are replanned on shortest collision-free paths and kept
+    /// when their SOC falls. The search's bound SOC <= w * LB still holds. 0 = off
+    #[arg(long, value_name = "SECONDS", default_value = "0", allow_hyphen_values = true,
+          value_parser = parse_seconds_or_zero)]
+    pub improve: Duration,
+
     /// Stop after N high-level expansions (exit 5)
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count_u64)]
     pub max_expansions: Option<u64>,
@@ -122,6 +129,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         seed: args.seed,
         distribution: args.distribution,
         alpha: args.alpha,
+        improve: args.improve,
     };
     let mut solver = algo::build(args.algo, &params)?;
     for path in [&args.output, &args.stats].into_iter().flatten() {
@@ -169,6 +177,16 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     let report = solver.solve(instance, &budget);
     let SolveReport { outcome, stats } = &report;
     say(summary(&report));
+    if let (Some(imp), Some(soc)) = (&stats.improve, stats.soc) {
+        let ms = stats.phase_ms.get("improve").copied().unwrap_or(0.0);
+        say(format!(
+            "improved: SOC {} -> {soc} in {:.3} s ({} of {} replanning attempts kept)",
+            imp.soc_before,
+            ms / 1e3,
+            imp.kept,
+            imp.tried
+        ));
+    }
     let reason = match outcome {
         Outcome::Infeasible(why) => {
             say(format!("infeasible: {why}"));
@@ -299,6 +317,15 @@ fn parse_seconds(s: &str) -> Result<Duration, String> {
         return Err(format!("the time limit must be a finite number of seconds > 0, not {s}"));
     }
     Duration::try_from_secs_f64(t).map_err(|_| format!("the time limit {s} s is too large"))
+}
+
+/// A number of seconds >= 0 (`--improve`).
+fn parse_seconds_or_zero(s: &str) -> Result<Duration, String> {
+    let t: f64 = s.trim().parse().map_err(|_| format!("must be a number of seconds, not '{s}'"))?;
+    if !t.is_finite() || t < 0.0 {
+        return Err(format!("must be a finite number of seconds >= 0, not {s}"));
+    }
+    Duration::try_from_secs_f64(t).map_err(|_| format!("{s} s is too large"))
 }
 
 /// A whole number >= 1.

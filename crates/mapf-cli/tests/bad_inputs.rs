@@ -164,6 +164,10 @@ bad_param!(time_limit_infinite: ["-t", "inf"] =>
 bad_param!(bad_input_negative_infinite_time_limit: ["-t", "-inf"] =>
     "error: invalid value '-inf' for '--time-limit <SECONDS>': the time limit must be a finite number of seconds > 0, \
      not -inf");
+bad_param!(bad_input_negative_improve: ["--improve", "-1"] =>
+    "error: invalid value '-1' for '--improve <SECONDS>': must be a finite number of seconds >= 0, not -1");
+bad_param!(improve_not_a_number: ["--improve", "some"] =>
+    "error: invalid value 'some' for '--improve <SECONDS>': must be a number of seconds, not 'some'");
 bad_param!(bad_input_negative_k: ["-k", "-1"] =>
     "error: invalid value '-1' for '--agents <K>': must be a whole number >= 1, not '-1'");
 bad_param!(bad_input_huge_k: ["-k", "99999999999999999999"] =>

@@ -118,6 +118,26 @@ fn default_run_uses_the_builtin_instance_and_round_trips_through_validate() {
 }
 
 #[test]
+fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
+    let dir = temp("improve");
+    let (plain, improved, stats) = (dir.join("plain.txt"), dir.join("improved.txt"), dir.join("stats.json"));
+    mapf(&["solve", "-q", "-o", &s(&plain)]).expect(0, &[]);
+    let run = mapf(&["solve", "--improve", "0.5", "-o", &s(&improved), "--stats", &s(&stats)]);
+    run.expect(0, &["improved: SOC "]);
+    mapf(&["validate", "--solution", &s(&improved)]).expect(0, &["valid: 100 agents"]);
+    let soc = |p: &Path| -> u64 {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.lines().find_map(|l| l.strip_prefix("soc=")).expect("a soc line").parse().unwrap()
+    };
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["stats"]["improve"]["soc_before"].as_u64(), Some(soc(&plain)), "{json}");
+    assert_eq!(json["stats"]["soc"].as_u64(), Some(soc(&improved)), "{json}");
+    // ECBS leaves room on this instance (SOC/LB about 1.1): half a second finds some.
+    assert!(soc(&improved) < soc(&plain), "{} -> {}", soc(&plain), soc(&improved));
+    assert!(json["stats"]["phase_ms"]["improve"].as_f64().unwrap() <= 1000.0, "{json}");
+}
+
+#[test]
 fn data_files_are_what_gen_default_writes() {
     let dir = temp("gen-default");
     let run = mapf(&["gen", "default", "--out-dir", &s(&dir)]);

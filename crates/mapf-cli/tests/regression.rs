@@ -20,12 +20,14 @@
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::reference::ExactSolver;
 use ecbs_serial::{Ecbs, EcbsConfig};
+use lowlevel::{ImproveConfig, Improving};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Outcome, SolveReport, Solver, position};
 use pb_ecbs::{PbConfig, PbEcbs};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
 
 /// High-level expansion cap of every run: nothing depends on the clock.
 const CAP: u64 = 1_000;
@@ -89,6 +91,11 @@ fn solvers() -> Vec<Entry> {
         // PB-ECBS is deterministic at any thread count; alpha = 1 runs its phase here.
         Entry::all("pb-ecbs-t1", 2.0, || pb(1)),
         Entry::all("pb-ecbs-t2", 2.0, || pb(2)),
+        // The improvement after the search, by attempts (no clock), on ECBS's plans.
+        Entry::all("ecbs-improved", 2.0, || {
+            let config = ImproveConfig { time: Duration::ZERO, max_tries: Some(500), ..ImproveConfig::default() };
+            Box::new(Improving { inner: ecbs(2.0, true), config })
+        }),
     ]
 }
 

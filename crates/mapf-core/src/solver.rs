@@ -17,6 +17,16 @@ pub trait Solver {
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport;
 }
 
+impl<S: Solver + ?Sized> Solver for Box<S> {
+    fn name(&self) -> String {
+        (**self).name()
+    }
+
+    fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
+        (**self).solve(instance, budget)
+    }
+}
+
 /// What one run produced.
 #[derive(Clone, Debug)]
 pub struct SolveReport {
@@ -223,6 +233,19 @@ pub struct Stats {
     /// Wall-clock time spent per phase (e.g. `distances`, `bypass`, `counting`), in ms.
     pub phase_ms: std::collections::BTreeMap<String, f64>,
     pub per_thread: Vec<ThreadStats>,
+    /// What the improvement after the search did (runs with one only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve: Option<ImproveFigures>,
+}
+
+/// The improvement after the search (`lowlevel::improve`): `soc` is the improved SOC.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ImproveFigures {
+    /// The search's SOC.
+    pub soc_before: u64,
+    /// Replanning attempts, and how many lowered the SOC.
+    pub tried: u64,
+    pub kept: u64,
 }
 
 #[cfg(test)]

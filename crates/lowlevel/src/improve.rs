@@ -1,0 +1,379 @@
+//! Improving a valid plan after the search (large-neighbourhood replanning, in the
+//! manner of MAPF-LNS, Li et al. 2021): take a few agents out, plan them again one after
+//! another, each on a shortest path that collides with nobody left in the plan
+//! ([`ShortestSafe`]), keep the new paths when their costs sum to less, and put the old
+//! ones back otherwise. The plan stays valid after every step and its SOC never rises,
+//! so a bound `SOC <= w * LB` proven by the search still holds.
+//!
+//! First every delayed agent is tried alone, most delayed first. Then, until the limits
+//! or until many groups in a row lowered nothing ([`STALE_TRIES_PER_AGENT`]), groups: a
+//! delayed agent, picked at random, with the agents standing on one of its shortest
+//! paths when it would pass, planned in a random order.
+//!
+//! [`Improving`] wraps any [`Solver`] to run this on its solution within the budget.
+
+use crate::dist::{DistTable, build_all, table_bytes};
+use crate::reserve::{DENSE_STATES, Reservations, Safe, ShortestSafe};
+use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
+use std::time::{Duration, Instant};
+
+/// Expansions one replanning search may spend.
+pub const SEARCH_EXPANSIONS: u64 = 20_000;
+
+/// The default group size ([`ImproveConfig::group`]).
+pub const DEFAULT_GROUP: usize = 8;
+
+/// The improvement ends early after `STALE_TRIES_PER_AGENT * agents + 1000` groups in a
+/// row that lowered nothing.
+pub const STALE_TRIES_PER_AGENT: u64 = 20;
+
+/// When to stop improving (whichever comes first; at least one should be set).
+#[derive(Clone, Debug, Default)]
+pub struct Limits {
+    pub deadline: Option<Instant>,
+    /// Replanning attempts (single agents and groups alike).
+    pub max_tries: Option<u64>,
+    /// Checked with the deadline (Ctrl-C).
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+impl Limits {
+    fn reached(&self, tries: u64) -> bool {
+        self.max_tries.is_some_and(|m| tries >= m)
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+            || self.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
+/// What an improvement did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Report {
+    pub soc_before: u64,
+    pub soc_after: u64,
+    /// Replanning attempts, and how many were kept.
+    pub tried: u64,
+    pub kept: u64,
+    /// Expansions of the replanning searches.
+    pub expanded: u64,
+}
+
+/// The instance data an improvement reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Setting<'a> {
+    pub grid: &'a Grid,
+    pub dist: &'a [DistTable],
+    pub starts: &'a [Cell],
+    pub goals: &'a [Cell],
+}
+
+fn cost(path: &[Cell]) -> u64 {
+    (path.len() - 1) as u64
+}
+
+/// A small seeded generator (SplitMix64): the improvement's only randomness.
+#[derive(Debug)]
+struct Mix(u64);
+
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform enough in `0..n` for picking (n is far below 2^32).
+    fn below(&mut self, n: usize) -> usize {
+        (((self.next() >> 32) * n as u64) >> 32) as usize
+    }
+}
+
+/// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
+/// place. `group` is the most agents replanned together (at least 1).
+pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64, limits: &Limits) -> Report {
+    let n = paths.len();
+    // Room for paths up to twice the longest one in the dense part.
+    let longest = paths.iter().map(|p| p.len()).max().unwrap_or(0);
+    let mut table = Reservations::new(s.grid.num_cells(), 2 * longest + 16);
+    for (a, p) in paths.iter().enumerate() {
+        table.insert(a as u32, p);
+    }
+    let mut report = Report { soc_before: paths.iter().map(|p| cost(p)).sum(), ..Report::default() };
+    let mut search = ShortestSafe::new();
+    let mut rng = Mix(seed);
+    let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
+    let delayed = |paths: &[Vec<Cell>]| -> Vec<usize> { (0..n).filter(|&a| cost(&paths[a]) > lb[a]).collect() };
+
+    let mut order = delayed(paths);
+    order.sort_by_key(|&a| (std::cmp::Reverse(cost(&paths[a]) - lb[a]), a));
+    for &a in &order {
+        if limits.reached(report.tried) {
+            break;
+        }
+        report.tried += 1;
+        report.kept += replan(s, paths, &[a], &lb, &mut table, &mut search) as u64;
+    }
+    let mut members = Vec::with_capacity(group.max(1));
+    // Groups tried since one was last kept: past `stale_after` the plan is taken as
+    // settled and the improvement ends before its limits.
+    let (mut stale, stale_after) = (0u64, STALE_TRIES_PER_AGENT * n as u64 + 1000);
+    'groups: while group > 1 && stale < stale_after {
+        let candidates = delayed(paths);
+        if candidates.is_empty() {
+            break;
+        }
+        // A batch of groups between two looks at who is delayed.
+        for _ in 0..64 {
+            if limits.reached(report.tried) {
+                break 'groups;
+            }
+            let a = candidates[rng.below(candidates.len())];
+            members.clear();
+            members.push(a);
+            blockers(s, a, &table, &mut rng, group, &mut members);
+            for i in (1..members.len()).rev() {
+                members.swap(i, rng.below(i + 1));
+            }
+            report.tried += 1;
+            if replan(s, paths, &members, &lb, &mut table, &mut search) {
+                report.kept += 1;
+                stale = 0;
+            } else {
+                stale += 1;
+            }
+        }
+    }
+    report.soc_after = paths.iter().map(|p| cost(p)).sum();
+    report.expanded = search.expanded;
+    report
+}
+
+/// Adds to `members` (up to `size`) the agents found on one of `a`'s shortest paths
+/// from its start (a random one), at the times `a` would be there or one step later.
+fn blockers(s: Setting<'_>, a: usize, table: &Reservations, rng: &mut Mix, size: usize, members: &mut Vec<usize>) {
+    let (goal, dist) = (s.goals[a], &s.dist[a]);
+    let (mut c, mut t) = (s.starts[a], 0u32);
+    let mut closer = Vec::with_capacity(4);
+    while members.len() < size {
+        for dt in 0..2 {
+            if let Some(x) = table.occupant(c, t + dt)
+                && members.len() < size
+                && !members.contains(&(x as usize))
+            {
+                members.push(x as usize);
+            }
+        }
+        if c == goal {
+            break;
+        }
+        let d = dist.get(c);
+        closer.clear();
+        closer.extend(s.grid.neighbors(c).filter(|&m| dist.get(m) < d));
+        c = closer[rng.below(closer.len())];
+        t += 1;
+    }
+}
+
+/// Replans `members` in order against everyone else, keeps the new paths if their costs
+/// sum to less than the old ones' and restores the old ones otherwise. Returns whether
+/// it kept the new ones.
+fn replan(
+    s: Setting<'_>,
+    paths: &mut [Vec<Cell>],
+    members: &[usize],
+    lb: &[u64],
+    table: &mut Reservations,
+    search: &mut ShortestSafe,
+) -> bool {
+    let old_sum: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
+    for &a in members {
+        table.remove(a as u32, &paths[a]);
+    }
+    let mut fresh: Vec<Vec<Cell>> = Vec::with_capacity(members.len());
+    let (mut spent, mut rest_lb) = (0u64, members.iter().map(|&a| lb[a]).sum::<u64>());
+    let mut ok = true;
+    for &a in members {
+        rest_lb -= lb[a];
+        // The most this agent may cost for the group to come out cheaper.
+        let Some(room) = old_sum.checked_sub(1 + spent + rest_lb) else {
+            ok = false;
+            break;
+        };
+        let room = room.min(u32::MAX as u64) as u32;
+        match search.search(s.grid, &s.dist[a], (s.starts[a], s.goals[a]), table, room, SEARCH_EXPANSIONS) {
+            Safe::Path(p) => {
+                spent += cost(&p);
+                table.insert(a as u32, &p);
+                fresh.push(p);
+            }
+            Safe::None | Safe::GaveUp => {
+                ok = false;
+                break;
+            }
+        }
+    }
+    if ok {
+        for (&a, p) in members.iter().zip(fresh) {
+            paths[a] = p;
+        }
+        return true;
+    }
+    for (&a, p) in members.iter().zip(&fresh) {
+        table.remove(a as u32, p);
+    }
+    for &a in members {
+        table.insert(a as u32, &paths[a]);
+    }
+    false
+}
+
+/// The most bytes [`improve`] holds on `instance` from `solution`: the distance tables,
+/// the dense parts of the reservation table and the search's visited stamps, and the
+/// hashed states of the longest paths.
+pub fn estimated_bytes(instance: &Instance, solution: &Solution) -> u64 {
+    let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
+    let states: u64 = solution.paths.iter().map(|p| p.len() as u64).sum();
+    tables + 2 * 4 * DENSE_STATES as u64 + 16 * states
+}
+
+/// Parameters of [`Improving`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImproveConfig {
+    /// The most time spent improving after the solution (never past the budget's
+    /// deadline); zero: no time limit of its own (then `max_tries` should be set, else
+    /// nothing is improved).
+    pub time: Duration,
+    /// The most replanning attempts (`None`: as many as `time` allows). With a limit and
+    /// no deadline reached, runs repeat exactly.
+    pub max_tries: Option<u64>,
+    /// The most agents replanned together.
+    pub group: usize,
+    pub seed: u64,
+}
+
+impl Default for ImproveConfig {
+    fn default() -> Self {
+        ImproveConfig { time: Duration::from_secs(1), max_tries: None, group: DEFAULT_GROUP, seed: 0 }
+    }
+}
+
+/// A solver followed by [`improve`] on its solution. The search's LB is kept, so the
+/// reported `SOC <= w * LB` still holds; the stats' `runtime_ms` includes the
+/// improvement, whose own time is `phase_ms["improve"]`. The improvement stops at the
+/// budget's deadline and cancel flag, and is skipped when [`estimated_bytes`] exceeds
+/// its memory cap.
+#[derive(Debug)]
+pub struct Improving<S> {
+    pub inner: S,
+    pub config: ImproveConfig,
+}
+
+impl<S: Solver> Solver for Improving<S> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
+        let started = Instant::now();
+        let mut report = self.inner.solve(instance, budget);
+        let Outcome::Solved(solution) = &report.outcome else { return report };
+        if self.config.time.is_zero() && self.config.max_tries.is_none() {
+            return report;
+        }
+        // The search is over and its memory given back; the improvement needs distance
+        // tables again and its own tables, which must fit the same budget.
+        if budget.max_memory_bytes.is_some_and(|cap| estimated_bytes(instance, solution) > cap) {
+            return report;
+        }
+        let t = Instant::now();
+        // A zero time means: only the try limit (and the budget's own deadline).
+        let own = (!self.config.time.is_zero()).then(|| t + self.config.time);
+        let deadline = match (own, budget.deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        let limits = Limits { deadline, max_tries: self.config.max_tries, cancel: budget.cancel.clone() };
+        let dist = build_all(&instance.grid, &instance.goals);
+        let setting = Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
+        let mut paths = solution.clone().trimmed(&instance.goals).paths;
+        let r = improve(setting, &mut paths, self.config.group, self.config.seed, &limits);
+        let improved = Solution::new(paths);
+        let stats = &mut report.stats;
+        stats.soc = improved.soc(&instance.goals);
+        stats.makespan = improved.makespan(&instance.goals);
+        stats.improve = Some(ImproveFigures { soc_before: r.soc_before, tried: r.tried, kept: r.kept });
+        stats.phase_ms.insert("improve".into(), t.elapsed().as_secs_f64() * 1e3);
+        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
+        report.outcome = Outcome::Solved(improved);
+        report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mapf_core::Stats;
+    use std::sync::Arc;
+
+    /// A "solver" that returns a fixed plan.
+    struct Fixed(Solution);
+
+    impl Solver for Fixed {
+        fn name(&self) -> String {
+            "fixed".into()
+        }
+
+        fn solve(&mut self, instance: &Instance, _: &Budget) -> SolveReport {
+            let stats = Stats { soc: self.0.soc(&instance.goals), lb: Some(4), ..Stats::default() };
+            SolveReport { outcome: Outcome::Solved(self.0.clone()), stats }
+        }
+    }
+
+    /// Two agents on a 4x3 map; agent 0 takes a detour (cost 6 for distance 3) and agent
+    /// 1 waits twice (cost 3 for distance 1), none of it needed.
+    fn setup() -> (Instance, Solution) {
+        let grid = Arc::new(Grid::from_ascii("....\n....\n...."));
+        let inst = Instance::from_coords("t", "t.map", grid, &[(0, 0), (0, 2)], &[(3, 0), (1, 2)]).unwrap();
+        let c = |x, y| inst.grid.cell_at(x, y).unwrap();
+        let detour = vec![c(0, 0), c(0, 1), c(1, 1), c(2, 1), c(3, 1), c(3, 1), c(3, 0)];
+        let waits = vec![c(0, 2), c(0, 2), c(0, 2), c(1, 2)];
+        (inst, Solution::new(vec![detour, waits]))
+    }
+
+    fn improving(sol: Solution, max_tries: Option<u64>) -> Improving<Fixed> {
+        Improving { inner: Fixed(sol), config: ImproveConfig { time: Duration::ZERO, max_tries, ..Default::default() } }
+    }
+
+    #[test]
+    fn replanning_removes_needless_detours_and_waits() {
+        let (inst, sol) = setup();
+        let r = improving(sol, Some(10)).solve(&inst, &Budget::unlimited());
+        let Outcome::Solved(better) = &r.outcome else { panic!("{:?}", r.outcome) };
+        assert!(mapf_core::validate::validate(&inst, better).is_empty());
+        assert_eq!(r.stats.soc, Some(4), "both agents at their distance: {:?}", better.paths);
+        assert_eq!(r.stats.lb, Some(4), "the LB is the search's");
+        let figures = r.stats.improve.as_ref().unwrap();
+        assert_eq!((figures.soc_before, figures.kept), (9, 2));
+        assert!(r.stats.phase_ms.contains_key("improve"));
+    }
+
+    #[test]
+    fn limits_are_kept() {
+        let (inst, sol) = setup();
+        // no time and no attempts: nothing runs
+        let r = improving(sol.clone(), None).solve(&inst, &Budget::unlimited());
+        assert_eq!((r.stats.soc, r.stats.improve.is_none()), (Some(9), true));
+        // one attempt: the most delayed agent alone
+        let r = improving(sol.clone(), Some(1)).solve(&inst, &Budget::unlimited());
+        assert_eq!((r.stats.soc, r.stats.improve.as_ref().map(|f| f.tried)), (Some(6), Some(1)));
+        // a deadline already past: no attempt, the plan as it was
+        let past = Budget { deadline: Some(Instant::now()), ..Budget::default() };
+        let r = improving(sol.clone(), Some(10)).solve(&inst, &past);
+        assert_eq!((r.stats.soc, r.stats.improve.as_ref().map(|f| f.tried)), (Some(9), Some(0)));
+        // a memory cap its tables would not fit under: skipped
+        let r = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited().with_memory(1 << 20));
+        assert!(r.stats.improve.is_none() && r.stats.soc == Some(9));
+        assert!(estimated_bytes(&inst, &sol) > 1 << 20);
+    }
+}

@@ -1,0 +1,401 @@
+//! Shortest paths among fixed paths: the reservation table of a conflict-free plan and a
+//! space-time A* that plans one agent so that it collides with none of them (vertex,
+//! edge or target conflicts). This is the replanning step of a solution-improvement
+//! phase: take agents out of a valid plan, plan them again one after another, keep the
+//! new paths if they cost less.
+//!
+//! The table holds, per agent, its path `p` as states `(p[t], t)` for `t < p.len() - 1`
+//! and from `t = p.len() - 1` on the agent rests on its last cell (its goal). Agents
+//! that are in the table never conflict with each other (callers insert only paths
+//! planned against it).
+
+use crate::dist::{DistTable, UNREACHABLE};
+use hashbrown::HashMap;
+use hashbrown::hash_map::Entry;
+use mapf_core::{Cell, Grid};
+
+const NOBODY: u32 = u32::MAX;
+
+#[inline]
+fn key(cell: Cell, t: u32) -> u64 {
+    (t as u64) << 32 | cell.0 as u64
+}
+
+/// At most this many entries (4 bytes each) in the dense part of a [`Reservations`].
+pub const DENSE_STATES: usize = 1 << 22;
+
+/// Who is where, when: the paths of the agents currently in the plan.
+#[derive(Debug, Clone)]
+pub struct Reservations {
+    cells: usize,
+    /// `dense[t * cells + cell]`: the agent there, for `t < window` (a time-major array
+    /// sized by the first paths and [`DENSE_STATES`]); later states are in `moving`.
+    dense: Vec<u32>,
+    window: u32,
+    /// `(cell, t) -> agent` for the states at `t >= window` before an agent's last step.
+    moving: HashMap<u64, u32>,
+    /// Per cell: `(from t, agent)` of the agent that rests there for good.
+    resting: Vec<(u32, u32)>,
+    /// An upper bound on every `t` an agent moves at (never lowered).
+    horizon: u32,
+}
+
+impl Reservations {
+    /// An empty table for a map of `cells` cells whose paths are mostly shorter than
+    /// `window` steps (longer ones are kept too, in a hash map).
+    pub fn new(cells: usize, window: usize) -> Reservations {
+        let window = window.min(DENSE_STATES / cells.max(1));
+        Reservations {
+            cells,
+            dense: vec![NOBODY; window * cells],
+            window: window as u32,
+            moving: HashMap::new(),
+            resting: vec![(u32::MAX, NOBODY); cells],
+            horizon: 0,
+        }
+    }
+
+    #[inline]
+    fn slot(&mut self, cell: Cell, t: u32) -> Option<&mut u32> {
+        if t < self.window { Some(&mut self.dense[t as usize * self.cells + cell.idx()]) } else { None }
+    }
+
+    #[inline]
+    fn mover(&self, cell: Cell, t: u32) -> Option<u32> {
+        if t < self.window {
+            let a = self.dense[t as usize * self.cells + cell.idx()];
+            (a != NOBODY).then_some(a)
+        } else {
+            self.moving.get(&key(cell, t)).copied()
+        }
+    }
+
+    /// Adds `agent` on `path` (non-empty). The path must not conflict with the table.
+    pub fn insert(&mut self, agent: u32, path: &[Cell]) {
+        let end = path.len() - 1;
+        for (t, &c) in path[..end].iter().enumerate() {
+            let t = t as u32;
+            let prev = match self.slot(c, t) {
+                Some(e) => std::mem::replace(e, agent),
+                None => self.moving.insert(key(c, t), agent).unwrap_or(NOBODY),
+            };
+            debug_assert_eq!(prev, NOBODY, "vertex conflict at {c:?}, t = {t}");
+        }
+        let last = path[end];
+        debug_assert_eq!(self.resting[last.idx()].1, NOBODY, "two agents rest on {last:?}");
+        self.resting[last.idx()] = (end as u32, agent);
+        self.horizon = self.horizon.max(end as u32);
+    }
+
+    /// Removes `agent`, which was inserted on `path`.
+    pub fn remove(&mut self, agent: u32, path: &[Cell]) {
+        let end = path.len() - 1;
+        for (t, &c) in path[..end].iter().enumerate() {
+            let t = t as u32;
+            match self.slot(c, t) {
+                Some(e) if *e == agent => *e = NOBODY,
+                Some(_) => {}
+                None => {
+                    if let Entry::Occupied(e) = self.moving.entry(key(c, t))
+                        && *e.get() == agent
+                    {
+                        e.remove();
+                    }
+                }
+            }
+        }
+        let last = path[end];
+        if self.resting[last.idx()].1 == agent {
+            self.resting[last.idx()] = (u32::MAX, NOBODY);
+        }
+    }
+
+    /// The agent at `cell` at time `t`, if any.
+    #[inline]
+    pub fn occupant(&self, cell: Cell, t: u32) -> Option<u32> {
+        let (from, agent) = self.resting[cell.idx()];
+        if from <= t {
+            return Some(agent);
+        }
+        self.mover(cell, t)
+    }
+
+    /// Whether moving `from -> to` between `t` and `t + 1` collides with someone: a
+    /// vertex conflict at `(to, t + 1)` or a swap with the agent at `to` at `t`.
+    #[inline]
+    pub fn blocked(&self, from: Cell, to: Cell, t: u32) -> bool {
+        if self.occupant(to, t + 1).is_some() {
+            return true;
+        }
+        from != to && self.occupant(to, t).is_some_and(|x| self.occupant(from, t + 1) == Some(x))
+    }
+
+    /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
+    /// passes it).
+    pub fn last_pass(&self, cell: Cell) -> Option<u32> {
+        (0..=self.horizon).rev().find(|&t| self.mover(cell, t).is_some())
+    }
+
+    /// Approximate bytes held.
+    pub fn bytes(&self) -> usize {
+        self.dense.len() * 4 + self.moving.capacity() * 13 + self.resting.len() * 8
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    cell: Cell,
+    t: u32,
+    parent: u32,
+}
+
+/// What a [`ShortestSafe`] search found out.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Safe {
+    /// A shortest path that collides with no one in the table.
+    Path(Vec<Cell>),
+    /// None exists (the start is taken, or the goal stays taken).
+    None,
+    /// The expansion limit was reached first.
+    GaveUp,
+}
+
+/// Space-time A* among reserved paths, with reusable scratch space.
+#[derive(Debug, Default)]
+pub struct ShortestSafe {
+    nodes: Vec<Node>,
+    /// OPEN as buckets by `f` (the heuristic is consistent, so the lowest non-empty
+    /// bucket only moves up); each bucket is a stack, so the node pushed last (a child
+    /// of the last expansion: the deepest) comes out first among equal `f`.
+    buckets: Vec<Vec<u32>>,
+    /// Generated states: `stamp[t * cells + cell] == generation` for `t < window`, the
+    /// rest in `seen`.
+    stamp: Vec<u32>,
+    generation: u32,
+    cells: usize,
+    seen: HashMap<u64, ()>,
+    /// Expansions over all searches.
+    pub expanded: u64,
+}
+
+impl ShortestSafe {
+    pub fn new() -> ShortestSafe {
+        ShortestSafe::default()
+    }
+
+    /// A shortest path from `start` to `goal` that collides with nobody in `table` and
+    /// after which nobody passes `goal`, or why there is none. Paths no longer than
+    /// `limit` (arrival time) are searched; `max_expansions` bounds the work.
+    pub fn search(
+        &mut self,
+        grid: &Grid,
+        dist: &DistTable,
+        (start, goal): (Cell, Cell),
+        table: &Reservations,
+        limit: u32,
+        max_expansions: u64,
+    ) -> Safe {
+        self.nodes.clear();
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        if self.buckets.len() <= limit as usize {
+            self.buckets.resize_with(limit as usize + 1, Vec::new);
+        }
+        self.seen.clear();
+        let cells = grid.num_cells();
+        // Once nobody moves any more, a shortest path needs fewer steps than there are
+        // cells: no later arrival is ever the shortest.
+        let limit = limit.min(table.horizon.saturating_add(cells as u32).saturating_add(1));
+        let window = (limit as usize + 1).min(DENSE_STATES / cells.max(1));
+        if self.cells != cells || self.generation == u32::MAX {
+            self.stamp.clear();
+            self.generation = 0;
+            self.cells = cells;
+        }
+        if self.stamp.len() < window * cells {
+            self.stamp.resize(window * cells, 0);
+        }
+        self.generation += 1;
+        let generation = self.generation;
+        if table.occupant(start, 0).is_some() || dist.get(start) == UNREACHABLE {
+            return Safe::None;
+        }
+        // The agent may stop on its goal only once nobody passes it any more.
+        let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
+        if table.resting[goal.idx()].1 != NOBODY {
+            return Safe::None;
+        }
+        let h = |c: Cell, t: u32| dist.get(c).max(earliest.saturating_sub(t));
+        let push = |s: &mut ShortestSafe, cell: Cell, t: u32, parent: u32| {
+            let f = t + h(cell, t);
+            if f > limit {
+                return;
+            }
+            let id = s.nodes.len() as u32;
+            s.nodes.push(Node { cell, t, parent });
+            s.buckets[f as usize].push(id);
+        };
+        // Marks `(cell, t)` generated; returns whether it was new.
+        let first_visit = |s: &mut ShortestSafe, cell: Cell, t: u32| -> bool {
+            if (t as usize) < window {
+                let e = &mut s.stamp[t as usize * cells + cell.idx()];
+                let new = *e != generation;
+                *e = generation;
+                new
+            } else {
+                s.seen.insert(key(cell, t), ()).is_none()
+            }
+        };
+        first_visit(self, start, 0);
+        push(self, start, 0, u32::MAX);
+        let mut expanded = 0u64;
+        let mut lowest = 0usize;
+        loop {
+            while lowest < self.buckets.len() && self.buckets[lowest].is_empty() {
+                lowest += 1;
+            }
+            let Some(id) = self.buckets.get_mut(lowest).and_then(|b| b.pop()) else { break };
+            let Node { cell, t, .. } = self.nodes[id as usize];
+            if cell == goal && t >= earliest {
+                self.expanded += expanded;
+                return Safe::Path(self.path_to(id));
+            }
+            expanded += 1;
+            if expanded > max_expansions {
+                self.expanded += expanded;
+                return Safe::GaveUp;
+            }
+            let moves = std::iter::once(cell).chain(grid.neighbors(cell));
+            for next in moves {
+                if dist.get(next) == UNREACHABLE || table.blocked(cell, next, t) {
+                    continue;
+                }
+                if first_visit(self, next, t + 1) {
+                    push(self, next, t + 1, id);
+                }
+            }
+        }
+        self.expanded += expanded;
+        Safe::None
+    }
+
+    fn path_to(&self, mut id: u32) -> Vec<Cell> {
+        let mut path = Vec::with_capacity(self.nodes[id as usize].t as usize + 1);
+        while id != u32::MAX {
+            let n = self.nodes[id as usize];
+            path.push(n.cell);
+            id = n.parent;
+        }
+        path.reverse();
+        path
+    }
+
+    /// Approximate bytes held.
+    pub fn bytes(&self) -> usize {
+        self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.buckets.iter().map(|b| b.capacity() * 4 + 24).sum::<usize>()
+            + self.stamp.len() * 4
+            + self.seen.capacity() * 9
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(grid: &Grid, xy: &[(u32, u32)]) -> Vec<Cell> {
+        xy.iter().map(|&(x, y)| grid.cell_at(x, y).unwrap()).collect()
+    }
+
+    /// Searches from `s` to `g` on `grid` among `others` (agent i on path i).
+    fn plan(grid: &Grid, others: &[Vec<Cell>], window: usize, s: (u32, u32), g: (u32, u32), limit: u32) -> Safe {
+        let mut table = Reservations::new(grid.num_cells(), window);
+        for (a, p) in others.iter().enumerate() {
+            table.insert(a as u32, p);
+        }
+        let (s, g) = (grid.cell_at(s.0, s.1).unwrap(), grid.cell_at(g.0, g.1).unwrap());
+        ShortestSafe::new().search(grid, &DistTable::bfs(grid, g), (s, g), &table, limit, 100_000)
+    }
+
+    #[test]
+    fn table_answers_who_is_where_and_forgets_removed_paths() {
+        let grid = Grid::from_ascii("....\n....");
+        // window 2: the states at t >= 2 go to the hash map
+        let mut table = Reservations::new(grid.num_cells(), 2);
+        let p = cells(&grid, &[(0, 0), (1, 0), (2, 0), (3, 0)]);
+        table.insert(7, &p);
+        assert_eq!(table.occupant(p[1], 1), Some(7));
+        assert_eq!(table.occupant(p[2], 2), Some(7), "a hashed state");
+        assert_eq!(table.occupant(p[1], 2), None);
+        assert_eq!(table.occupant(p[3], 2), None, "not there yet");
+        assert_eq!(table.occupant(p[3], 3), Some(7));
+        assert_eq!(table.occupant(p[3], 1000), Some(7), "rests on its last cell");
+        assert_eq!(table.last_pass(p[2]), Some(2));
+        assert_eq!(table.last_pass(p[3]), None, "resting is not passing");
+        // swap: moving (2,0) -> (1,0) between t = 1 and 2 meets agent 7 moving the other way
+        assert!(table.blocked(p[2], p[1], 1));
+        assert!(!table.blocked(p[2], p[2], 0), "waiting where 7 arrives only at t = 2");
+        assert!(table.blocked(p[1], p[2], 1), "vertex at (2,0), t = 2");
+        table.remove(7, &p);
+        for t in 0..5 {
+            for &c in &p {
+                assert_eq!(table.occupant(c, t), None);
+            }
+        }
+    }
+
+    #[test]
+    fn a_free_map_gives_a_shortest_path() {
+        let grid = Grid::from_ascii("....\n....\n....");
+        for window in [0, 3, 100] {
+            let Safe::Path(p) = plan(&grid, &[], window, (0, 0), (3, 2), 50) else { panic!("no path") };
+            assert_eq!(p.len(), 6);
+        }
+    }
+
+    #[test]
+    fn waits_for_a_passing_agent_and_arrives_after_the_last_pass() {
+        // A corridor with a side pocket at (3,1). The passer walks along the corridor
+        // from (0,0) (at (3,0) at t = 3) and rests at (5,0).
+        let grid = Grid::from_ascii("......\n@@@.@@");
+        let passer = cells(&grid, &[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (5, 0)]);
+        // From the pocket to (1,0): the way out meets the passer, so the agent lets it
+        // by and leaves the pocket at t = 4, reaching (1,0) at t = 6.
+        let Safe::Path(p) = plan(&grid, std::slice::from_ref(&passer), 64, (3, 1), (1, 0), 50) else {
+            panic!("no path")
+        };
+        let mut table = Reservations::new(grid.num_cells(), 64);
+        table.insert(0, &passer);
+        for t in 0..p.len() - 1 {
+            assert!(!table.blocked(p[t], p[t + 1], t as u32), "collision at t = {t}: {p:?}");
+        }
+        assert_eq!(p.len() - 1, 6, "{p:?}");
+        // To (4,0), which the passer crosses at t = 4: not before t = 5.
+        let Safe::Path(p) = plan(&grid, std::slice::from_ref(&passer), 64, (3, 1), (4, 0), 50) else {
+            panic!("no path")
+        };
+        assert_eq!(p.len() - 1, 5, "{p:?}");
+        // Starting on the cell the passer will rest on, with the passer coming down the
+        // only corridor: there is no way past it.
+        let corridor = Grid::from_ascii(".....");
+        let other = cells(&corridor, &[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]);
+        assert_eq!(plan(&corridor, &[other], 64, (4, 0), (3, 0), 50), Safe::None);
+    }
+
+    #[test]
+    fn no_path_when_the_start_is_taken_or_the_limit_is_too_tight() {
+        let grid = Grid::from_ascii("....");
+        let other = cells(&grid, &[(1, 0), (0, 0)]);
+        assert_eq!(plan(&grid, &[other], 8, (1, 0), (3, 0), 50), Safe::None, "start taken at t = 0");
+        assert_eq!(plan(&grid, &[], 8, (0, 0), (3, 0), 2), Safe::None, "3 steps needed");
+        assert!(matches!(plan(&grid, &[], 8, (0, 0), (3, 0), 3), Safe::Path(_)));
+    }
+
+    #[test]
+    fn a_resting_agent_in_the_only_corridor_blocks_the_way() {
+        let grid = Grid::from_ascii(".....");
+        let rester = cells(&grid, &[(2, 0)]);
+        assert_eq!(plan(&grid, &[rester], 16, (0, 0), (4, 0), 200), Safe::None);
+    }
+}
