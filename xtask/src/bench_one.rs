@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::threshold_of;
+use lowlevel::{ImproveConfig, Improving, threshold_of};
 use mapf_core::{Budget, Instance, Solver, Stats, generate, movingai, validate};
 use pb_ecbs::{PbConfig, PbEcbs};
 use serde::{Deserialize, Serialize};
@@ -65,6 +65,9 @@ pub struct ConfigArgs {
     /// solver's default).
     #[arg(long)]
     pub ll_cap: Option<u64>,
+    /// Seconds of improvement after the search (`lowlevel::Improving`; 0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    pub improve: f64,
 }
 
 /// Which algorithm a child runs, as given on its command line.
@@ -197,6 +200,9 @@ pub struct RunConfig {
     /// `None`: unlimited.
     pub ll_effort_cap: Option<u64>,
     pub time_limit_s: f64,
+    /// Seconds of improvement after the search (0: none).
+    #[serde(default)]
+    pub improve_s: f64,
 }
 
 impl ConfigArgs {
@@ -207,6 +213,9 @@ impl ConfigArgs {
         }
         if !(self.time_limit > 0.0 && self.time_limit.is_finite()) {
             bail!("--time-limit must be a positive number of seconds, not {}", self.time_limit);
+        }
+        if !(self.improve >= 0.0 && self.improve.is_finite()) {
+            bail!("--improve must be a finite number of seconds >= 0, not {}", self.improve);
         }
         let ll_effort_cap = match self.ll_cap {
             None => Some(DEFAULT_LL_EFFORT_CAP),
@@ -219,6 +228,7 @@ impl ConfigArgs {
             bypass: !self.no_bypass,
             ll_effort_cap,
             time_limit_s: self.time_limit,
+            improve_s: self.improve,
         })
     }
 }
@@ -237,6 +247,9 @@ impl RunConfig {
         if !self.bypass {
             v.push("--no-bypass".to_string());
         }
+        if self.improve_s > 0.0 {
+            v.extend(["--improve".to_string(), self.improve_s.to_string()]);
+        }
         v.extend(self.algo.to_args());
         v
     }
@@ -245,8 +258,18 @@ impl RunConfig {
         EcbsConfig { w: self.w, bypass: self.bypass, ll_effort_cap: self.ll_effort_cap }
     }
 
-    /// The solver this configuration names.
+    /// The solver this configuration names, with the improvement after it if any.
     fn solver(&self) -> Box<dyn Solver> {
+        let search = self.search();
+        if self.improve_s <= 0.0 {
+            return search;
+        }
+        let config = ImproveConfig { time: Duration::from_secs_f64(self.improve_s), ..ImproveConfig::default() };
+        Box::new(Improving { inner: search, config })
+    }
+
+    /// The search this configuration names.
+    fn search(&self) -> Box<dyn Solver> {
         match self.algo {
             Algo::Ecbs => Box::new(Ecbs::new(self.ecbs())),
             Algo::DpEcbs { threads, distribution } => {
@@ -272,8 +295,10 @@ impl RunConfig {
     /// `w = 2, bypass on, ll cap 16384, limit 60 s`.
     pub fn describe(&self) -> String {
         let cap = self.ll_effort_cap.map_or("unlimited".to_string(), |c| c.to_string());
+        let improve =
+            if self.improve_s > 0.0 { format!(", {} s of improvement", self.improve_s) } else { String::new() };
         format!(
-            "w = {}, bypass {}, ll effort cap {cap}, time limit {} s",
+            "w = {}, bypass {}, ll effort cap {cap}, time limit {} s{improve}",
             self.w,
             if self.bypass { "on" } else { "off" },
             self.time_limit_s
@@ -493,7 +518,7 @@ mod tests {
 
     #[test]
     fn config_resolves_the_cap_and_round_trips_through_args() {
-        let base = ConfigArgs { time_limit: 60.0, w: 2.0, no_bypass: false, ll_cap: None };
+        let base = ConfigArgs { time_limit: 60.0, w: 2.0, no_bypass: false, ll_cap: None, improve: 0.0 };
         let c = base.resolve().unwrap();
         assert_eq!(
             c,
@@ -502,9 +527,14 @@ mod tests {
                 w: 2.0,
                 bypass: true,
                 ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP),
-                time_limit_s: 60.0
+                time_limit_s: 60.0,
+                improve_s: 0.0
             }
         );
+        let improved = ConfigArgs { improve: 1.5, ..base.clone() }.resolve().unwrap();
+        assert_eq!(improved.to_args()[6..9], ["--improve", "1.5", "--algo"]);
+        assert!(ConfigArgs { improve: -1.0, ..base.clone() }.resolve().is_err());
+        assert!(ConfigArgs { improve: f64::NAN, ..base.clone() }.resolve().is_err());
         let unlimited = ConfigArgs { ll_cap: Some(0), no_bypass: true, ..base.clone() }.resolve().unwrap();
         assert_eq!((unlimited.ll_effort_cap, unlimited.bypass), (None, false));
         assert_eq!(
@@ -552,7 +582,8 @@ mod tests {
         assert_eq!(dp, Algo::DpEcbs { threads: 2, distribution: Rule::Random });
         let json = serde_json::to_value(dp).unwrap();
         assert_eq!(json, serde_json::json!({"name": "dp-ecbs", "threads": 2, "distribution": "random"}));
-        let ecbs = ConfigArgs { time_limit: 1.0, w: 2.0, no_bypass: false, ll_cap: None }.resolve().unwrap();
+        let ecbs =
+            ConfigArgs { time_limit: 1.0, w: 2.0, no_bypass: false, ll_cap: None, improve: 0.0 }.resolve().unwrap();
         assert_eq!(ecbs.solver().name(), "ecbs");
         assert_eq!(RunConfig { algo: dp, ..ecbs }.solver().name(), "dp-ecbs");
     }

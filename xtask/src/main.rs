@@ -87,6 +87,7 @@ mod tests {
             bypass: false,
             ll_effort_cap: None,
             time_limit_s: 2.5,
+            improve_s: 0.75,
         };
         let mut entries = bench_ecbs::sets::entries(bench_ecbs::sets::Set::Large);
         entries.extend(bench_dp::points::select(&[], 2).unwrap().into_iter().flat_map(|(_, e)| e));

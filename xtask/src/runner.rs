@@ -216,7 +216,7 @@ mod tests {
     use mapf_core::{Stats, Status};
 
     fn config() -> RunConfig {
-        RunConfig { algo: Algo::Ecbs, w: 2.0, bypass: true, ll_effort_cap: None, time_limit_s: 60.0 }
+        RunConfig { algo: Algo::Ecbs, w: 2.0, bypass: true, ll_effort_cap: None, time_limit_s: 60.0, improve_s: 0.0 }
     }
 
     fn solved_row(entry: Entry, validation: Validation) -> Row {

@@ -229,12 +229,15 @@ fn replan(
 }
 
 /// The most bytes [`improve`] holds on `instance` from `solution`: the distance tables,
-/// the dense parts of the reservation table and the search's visited stamps, and the
-/// hashed states of the longest paths.
+/// the dense parts of the reservation table and the search's visited stamps, the hashed
+/// states of the paths, and the table's occupancy bits (for paths up to twice the
+/// longest).
 pub fn estimated_bytes(instance: &Instance, solution: &Solution) -> u64 {
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
     let states: u64 = solution.paths.iter().map(|p| p.len() as u64).sum();
-    tables + 2 * 4 * DENSE_STATES as u64 + 16 * states
+    let longest = solution.paths.iter().map(|p| p.len() as u64).max().unwrap_or(0);
+    let bitmap = instance.grid.num_cells() as u64 * 2 * longest / 8;
+    tables + 2 * 4 * DENSE_STATES as u64 + 16 * states + bitmap
 }
 
 /// Parameters of [`Improving`].

@@ -34,6 +34,9 @@ pub struct Reservations {
     window: u32,
     /// `(cell, t) -> agent` for the states at `t >= window` before an agent's last step.
     moving: HashMap<u64, u32>,
+    /// One bit per `t * cells + cell` for every moving state, at any `t` (grown as paths
+    /// get longer): the common answer "nobody there" without a hash probe.
+    busy: Vec<u64>,
     /// Per cell: `(from t, agent)` of the agent that rests there for good.
     resting: Vec<(u32, u32)>,
     /// An upper bound on every `t` an agent moves at (never lowered).
@@ -50,8 +53,25 @@ impl Reservations {
             dense: vec![NOBODY; window * cells],
             window: window as u32,
             moving: HashMap::new(),
+            busy: Vec::new(),
             resting: vec![(u32::MAX, NOBODY); cells],
             horizon: 0,
+        }
+    }
+
+    #[inline]
+    fn bit(&self, cell: Cell, t: u32) -> bool {
+        let i = t as usize * self.cells + cell.idx();
+        self.busy.get(i / 64).is_some_and(|w| w & (1 << (i % 64)) != 0)
+    }
+
+    #[inline]
+    fn set_bit(&mut self, cell: Cell, t: u32, on: bool) {
+        let i = t as usize * self.cells + cell.idx();
+        if on {
+            self.busy[i / 64] |= 1 << (i % 64);
+        } else {
+            self.busy[i / 64] &= !(1 << (i % 64));
         }
     }
 
@@ -62,7 +82,9 @@ impl Reservations {
 
     #[inline]
     fn mover(&self, cell: Cell, t: u32) -> Option<u32> {
-        if t < self.window {
+        if !self.bit(cell, t) {
+            None
+        } else if t < self.window {
             let a = self.dense[t as usize * self.cells + cell.idx()];
             (a != NOBODY).then_some(a)
         } else {
@@ -73,8 +95,15 @@ impl Reservations {
     /// Adds `agent` on `path` (non-empty). The path must not conflict with the table.
     pub fn insert(&mut self, agent: u32, path: &[Cell]) {
         let end = path.len() - 1;
+        let words = (end * self.cells).div_ceil(64);
+        if self.busy.len() < words {
+            // Some room beyond, so that paths growing one step at a time do not resize
+            // each time.
+            self.busy.resize(words + words / 4 + self.cells / 64 + 1, 0);
+        }
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
+            self.set_bit(c, t, true);
             let prev = match self.slot(c, t) {
                 Some(e) => std::mem::replace(e, agent),
                 None => self.moving.insert(key(c, t), agent).unwrap_or(NOBODY),
@@ -92,16 +121,22 @@ impl Reservations {
         let end = path.len() - 1;
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
-            match self.slot(c, t) {
-                Some(e) if *e == agent => *e = NOBODY,
-                Some(_) => {}
-                None => {
-                    if let Entry::Occupied(e) = self.moving.entry(key(c, t))
-                        && *e.get() == agent
-                    {
-                        e.remove();
-                    }
+            let mine = match self.slot(c, t) {
+                Some(e) if *e == agent => {
+                    *e = NOBODY;
+                    true
                 }
+                Some(_) => false,
+                None => match self.moving.entry(key(c, t)) {
+                    Entry::Occupied(e) if *e.get() == agent => {
+                        e.remove();
+                        true
+                    }
+                    _ => false,
+                },
+            };
+            if mine {
+                self.set_bit(c, t, false);
             }
         }
         let last = path[end];
@@ -133,12 +168,12 @@ impl Reservations {
     /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
     /// passes it).
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {
-        (0..=self.horizon).rev().find(|&t| self.mover(cell, t).is_some())
+        (0..=self.horizon).rev().find(|&t| self.bit(cell, t))
     }
 
     /// Approximate bytes held.
     pub fn bytes(&self) -> usize {
-        self.dense.len() * 4 + self.moving.capacity() * 13 + self.resting.len() * 8
+        self.dense.len() * 4 + self.moving.capacity() * 13 + self.busy.len() * 8 + self.resting.len() * 8
     }
 }
 
@@ -337,6 +372,16 @@ mod tests {
         assert!(table.blocked(p[2], p[1], 1));
         assert!(!table.blocked(p[2], p[2], 0), "waiting where 7 arrives only at t = 2");
         assert!(table.blocked(p[1], p[2], 1), "vertex at (2,0), t = 2");
+        // a longer path grows the occupancy bits
+        let mut waiting = vec![grid.cell_at(0, 1).unwrap(); 30];
+        waiting.push(grid.cell_at(1, 1).unwrap());
+        table.insert(8, &waiting);
+        assert_eq!(table.occupant(waiting[0], 29), Some(8));
+        assert_eq!(table.occupant(waiting[0], 30), None);
+        assert_eq!(table.last_pass(waiting[0]), Some(29));
+        assert_eq!(table.occupant(p[1], 1), Some(7), "the first path is still there");
+        table.remove(8, &waiting);
+        assert_eq!(table.last_pass(waiting[0]), None);
         table.remove(7, &p);
         for t in 0..5 {
             for &c in &p {

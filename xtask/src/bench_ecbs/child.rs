@@ -169,8 +169,14 @@ mod tests {
 
     #[test]
     fn child_command_line() {
-        let config =
-            RunConfig { algo: Algo::Ecbs, w: 2.0, bypass: true, ll_effort_cap: Some(4096), time_limit_s: 60.0 };
+        let config = RunConfig {
+            algo: Algo::Ecbs,
+            w: 2.0,
+            bypass: true,
+            ll_effort_cap: Some(4096),
+            time_limit_s: 60.0,
+            improve_s: 0.0,
+        };
         let e = entries(Set::Quick)[0];
         let args = child_args(&e, Path::new("/b"), &config);
         assert_eq!(

@@ -80,6 +80,9 @@ pub struct Params {
     /// The low-level effort cap (`None`: unlimited or not applicable).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_cap: Option<u64>,
+    /// Seconds of improvement after the search, when the experiment gives some.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_s: Option<f64>,
     /// The command template of an external solver.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub command: Option<String>,
@@ -131,6 +134,12 @@ pub struct Record {
     /// `runtime_s`), seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distances_s: Option<f64>,
+    /// Time spent improving the plan after the search (part of `runtime_s`), seconds,
+    /// and the search's own SOC before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_before_improve: Option<u64>,
     #[serde(default)]
     pub ll_expanded: Option<u64>,
     /// Peak resident set size of the child, kB.
@@ -163,17 +172,32 @@ impl Record {
         if self.status.is_solved() { self.runtime_s.min(self.time_limit_s) } else { self.time_limit_s }
     }
 
-    /// High-level expansions per second of run time, when both are known.
-    pub fn hl_per_s(&self) -> Option<f64> {
-        let hl = self.hl_expanded?;
-        (self.runtime_s > 0.0).then(|| hl as f64 / self.runtime_s)
+    /// SOC / LB of the search's own plan, before the improvement after it (solved runs
+    /// that were improved).
+    pub fn soc_over_lb_before_improve(&self) -> Option<f64> {
+        match (self.status, self.soc_before_improve, self.lb) {
+            (RunStatus::Solved, Some(soc), Some(lb)) if lb > 0 => Some(soc as f64 / lb as f64),
+            _ => None,
+        }
     }
 
-    /// High-level expansions per second of the run time left after the distance tables
-    /// and the root, when the root's time is known: the rate of the tree search.
+    /// The search's run time: `runtime_s` without the improvement after it.
+    fn search_s(&self) -> f64 {
+        self.runtime_s - self.improve_s.unwrap_or(0.0)
+    }
+
+    /// High-level expansions per second of the search's run time, when both are known.
+    pub fn hl_per_s(&self) -> Option<f64> {
+        let hl = self.hl_expanded?;
+        (self.search_s() > 0.0).then(|| hl as f64 / self.search_s())
+    }
+
+    /// High-level expansions per second of the search's run time left after the
+    /// distance tables and the root, when the root's time is known: the rate of the
+    /// tree search.
     pub fn hl_per_s_after_root(&self) -> Option<f64> {
         let setup = self.root_s? + self.distances_s.unwrap_or(0.0);
-        let (hl, after) = (self.hl_expanded?, self.runtime_s - setup);
+        let (hl, after) = (self.hl_expanded?, self.search_s() - setup);
         (after > 0.0).then(|| hl as f64 / after)
     }
 }

@@ -39,6 +39,9 @@ struct Point {
     mean_time_s: Option<f64>,
     /// Mean SOC / LB over the solved runs that report both.
     soc_over_lb: Option<f64>,
+    /// The same for the search's own plans, over the solved runs that were improved
+    /// after the search.
+    soc_over_lb_before_improve: Option<f64>,
     /// Means over the runs that report them (whatever their status).
     hl_expanded: Option<f64>,
     ll_expanded: Option<f64>,
@@ -137,6 +140,7 @@ fn aggregate<'a>(experiment: &Experiment, records: &'a [Record]) -> Aggregate<'a
                     solved: runs.iter().filter(|r| r.status.is_solved()).count(),
                     mean_time_s: mean(runs.iter().map(|r| r.time_for_mean())),
                     soc_over_lb: mean(runs.iter().filter_map(|r| r.soc_over_lb())),
+                    soc_over_lb_before_improve: mean(runs.iter().filter_map(|r| r.soc_over_lb_before_improve())),
                     hl_expanded: mean(runs.iter().filter_map(|r| r.hl_expanded).map(|v| v as f64)),
                     ll_expanded: mean(runs.iter().filter_map(|r| r.ll_expanded).map(|v| v as f64)),
                     hl_per_s: mean(runs.iter().filter_map(|r| r.hl_per_s())),
@@ -381,15 +385,23 @@ fn cell(text: &str) -> String {
 }
 
 fn family_table(agg: &Aggregate, family: &str) -> String {
+    // The search's own SOC/LB, only for families with improved runs.
+    let improved = agg.family_points(family).any(|p| p.soc_over_lb_before_improve.is_some());
+    let (head, rule) = if improved { (" SOC/LB before improving |", "---:|") } else { ("", "") };
     let mut out = String::new();
-    out.push_str(
-        "| agents | solver | runs | solved | success | mean time (s) | SOC/LB | HL exp | HL/s | root (s) | HL/s after root | peak RSS (MB) |\n",
+    let _ = writeln!(
+        out,
+        "| agents | solver | runs | solved | success | mean time (s) | SOC/LB |{head} HL exp | HL/s | root (s) | HL/s after root | peak RSS (MB) |"
     );
-    out.push_str("|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    let _ = writeln!(out, "|---:|:---|---:|---:|---:|---:|---:|{rule}---:|---:|---:|---:|---:|");
     for p in agg.family_points(family) {
+        let before = match improved {
+            true => format!(" {} |", or_dash(p.soc_over_lb_before_improve.map(|r| format!("{r:.4}")))),
+            false => String::new(),
+        };
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |{before} {} | {} | {} | {} | {} |",
             p.agents,
             cell(&p.solver),
             p.runs,
@@ -519,8 +531,16 @@ fn summary_md(experiment: &Experiment, agg: &Aggregate, total: usize, plots: &[(
          root is the time our solvers spend building the root node (inside the run time; runs stopped \
          before the root was built report none), and HL/s after root the rate over the run time left \
          after the distance tables and the root (over the runs that report the root); peak RSS is the \
-         largest of the runs.\n\n",
+         largest of the runs.",
     );
+    if agg.points.iter().any(|p| p.soc_over_lb_before_improve.is_some()) {
+        out.push_str(
+            " Solvers with an improvement after the search report the improved plan's SOC/LB, and \
+             SOC/LB before improving is the search's own plan; their mean time includes the improvement, \
+             their HL/s counts the search's time only.",
+        );
+    }
+    out.push_str("\n\n");
     out.push_str(&tables(agg));
 
     out.push_str("## Runs not solved\n\n");
@@ -661,6 +681,8 @@ threads = 2
             hl_expanded: Some(100),
             root_s: None,
             distances_s: None,
+            improve_s: None,
+            soc_before_improve: None,
             ll_expanded: Some(1000),
             peak_rss_kb: Some(2048),
             git_rev: Some("abc1234".into()),
@@ -731,6 +753,27 @@ threads = 2
         let mut d = record("ecbs", 10, 3, RunStatus::Timeout, 10.0);
         d.root_s = Some(10.0);
         assert_eq!(d.hl_per_s_after_root(), None);
+    }
+
+    #[test]
+    fn improved_runs_show_the_searchs_own_soc_and_rate() {
+        let e = experiment();
+        let mut a = record("ecbs", 10, 0, RunStatus::Solved, 3.0);
+        (a.improve_s, a.soc_before_improve) = (Some(1.0), Some(130));
+        let b = record("ecbs", 10, 1, RunStatus::Solved, 2.0);
+        // 100 expansions in the 3 - 1 = 2 s of search, and in 2 s
+        assert_eq!(a.hl_per_s(), Some(50.0));
+        let records = [a, b];
+        let agg = aggregate(&e, &records);
+        let p = point(&agg, 10, "ecbs");
+        // SOC/LB 1.1 for both; before the improvement 1.3, for the improved run only
+        assert_eq!(p.soc_over_lb_before_improve, Some(1.3));
+        let table = family_table(&agg, "room");
+        assert!(table.contains("| SOC/LB | SOC/LB before improving | HL exp |"), "{table}");
+        assert!(table.contains("| 1.1000 | 1.3000 | 100 |"), "{table}");
+        // without improved runs the column is not there
+        let plain = [record("ecbs", 10, 1, RunStatus::Solved, 2.0)];
+        assert!(!family_table(&aggregate(&e, &plain), "room").contains("before improving"));
     }
 
     #[test]

@@ -223,6 +223,8 @@ fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverSpec, machine
         hl_expanded: None,
         root_s: None,
         distances_s: None,
+        improve_s: None,
+        soc_before_improve: None,
         ll_expanded: None,
         peak_rss_kb: None,
         git_rev: machine.git_rev.clone(),
@@ -275,7 +277,8 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
         }
         AlgoKind::Ecbs | AlgoKind::External => Algo::Ecbs,
     };
-    RunConfig { algo, w: p.w, bypass: p.bypass, ll_effort_cap: p.ll_cap, time_limit_s }
+    let improve_s = p.improve_s.unwrap_or(0.0);
+    RunConfig { algo, w: p.w, bypass: p.bypass, ll_effort_cap: p.ll_cap, time_limit_s, improve_s }
 }
 
 /// The `xtask bench-one` command line of a task.
@@ -297,6 +300,8 @@ fn ours(r: &mut Record, outcome: ChildOutcome) {
             r.ll_expanded = Some(s.ll_expanded);
             r.root_s = s.phase_ms.get("root").map(|ms| ms / 1e3);
             r.distances_s = s.phase_ms.get("distances").map(|ms| ms / 1e3);
+            r.improve_s = s.phase_ms.get("improve").map(|ms| ms / 1e3);
+            r.soc_before_improve = s.improve.as_ref().map(|i| i.soc_before);
             r.peak_rss_kb = report.peak_rss_kb;
             r.status = match s.status {
                 Some(Status::Solved) => RunStatus::Solved,

@@ -110,6 +110,9 @@ pub struct SolverSpec {
     /// Low-level effort cap (0 = unlimited; default: the solver's).
     #[serde(default)]
     pub ll_cap: Option<u64>,
+    /// Seconds of improvement after the search (`mapf solve --improve`; default: none).
+    #[serde(default)]
+    pub improve_s: Option<f64>,
     /// For `external`: the command line, split on spaces after substitution of
     /// `{map} {scen} {agents} {output} {time_limit} {w} {threads} {seed}`.
     #[serde(default)]
@@ -170,6 +173,7 @@ impl SolverSpec {
                 },
             },
             root_cap: self.root_cap,
+            improve_s: self.improve_s.filter(|&t| t > 0.0),
             command: self.command.clone(),
         }
     }
@@ -209,6 +213,11 @@ impl SolverSpec {
         }
         if (self.alpha.is_some() || self.root_cap.is_some()) && self.algo != AlgoKind::PbEcbs {
             bail!("solver {name}: alpha and root_cap are for pb-ecbs");
+        }
+        if let Some(t) = self.improve_s
+            && (self.algo == AlgoKind::External || !(t >= 0.0 && t.is_finite()))
+        {
+            bail!("solver {name}: improve_s is a finite number of seconds >= 0, for our solvers only, not {t}");
         }
         Ok(())
     }
@@ -685,6 +694,11 @@ alpha = 4
         assert!(edit("name = \"dp2\"", "name = \"ecbs\"").contains("two solvers"));
         assert!(edit("distribution = \"deterministic\"", "distribution = \"sideways\"").contains("sideways"));
         assert!(edit("threads = 2\ndistribution", "threads = 0\ndistribution").contains("threads"));
+        let improve = |value: &str| {
+            edit("name = \"ecbs\"\nalgo = \"ecbs\"", &format!("name = \"ecbs\"\nalgo = \"ecbs\"\nimprove_s = {value}"))
+        };
+        assert!(improve("-1.0").contains("improve_s"));
+        assert!(improve("inf").contains("improve_s"));
         assert!(
             edit("name = \"ecbs\"\nalgo = \"ecbs\"", "name = \"ecbs\"\nalgo = \"ecbs\"\nthreads = 4")
                 .contains("one thread")
@@ -711,7 +725,17 @@ alpha = 4
         names.sort();
         assert_eq!(
             names,
-            ["dense", "dense-quick", "dense-threads", "dp-targets", "large", "large-quick", "ll-cap", "pb-root-cap"]
+            [
+                "dense",
+                "dense-quick",
+                "dense-threads",
+                "dp-targets",
+                "improve",
+                "large",
+                "large-quick",
+                "ll-cap",
+                "pb-root-cap"
+            ]
         );
     }
 }
