@@ -23,6 +23,9 @@ pub const SEARCH_EXPANSIONS: u64 = 20_000;
 /// The default group size ([`ImproveConfig::group`]).
 pub const DEFAULT_GROUP: usize = 8;
 
+/// Distance tables built between two looks at the limits.
+const TABLES_PER_CHECK: usize = 256;
+
 /// The improvement ends early after `STALE_TRIES_PER_AGENT * agents + 1000` groups in a
 /// row that lowered nothing.
 pub const STALE_TRIES_PER_AGENT: u64 = 20;
@@ -207,7 +210,7 @@ fn replan(
                 table.insert(a as u32, &p);
                 fresh.push(p);
             }
-            Safe::None | Safe::GaveUp => {
+            Safe::NoPath | Safe::GaveUp => {
                 ok = false;
                 break;
             }
@@ -228,16 +231,35 @@ fn replan(
     false
 }
 
-/// The most bytes [`improve`] holds on `instance` from `solution`: the distance tables,
-/// the dense parts of the reservation table and the search's visited stamps, the hashed
-/// states of the paths, and the table's occupancy bits (for paths up to twice the
-/// longest).
+/// An estimate of the bytes [`improve`] and the distance tables it needs hold on
+/// `instance` from `solution`: the tables, the reservation table (its dense part, the
+/// hashed states past it, and the occupancy bits for paths up to twice the longest),
+/// and one search's visited stamps, nodes and buckets.
 pub fn estimated_bytes(instance: &Instance, solution: &Solution) -> u64 {
+    let cells = instance.grid.num_cells() as u64;
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
     let states: u64 = solution.paths.iter().map(|p| p.len() as u64).sum();
     let longest = solution.paths.iter().map(|p| p.len() as u64).max().unwrap_or(0);
-    let bitmap = instance.grid.num_cells() as u64 * 2 * longest / 8;
-    tables + 2 * 4 * DENSE_STATES as u64 + 16 * states + bitmap
+    let window = 2 * longest + 16;
+    let dense = 4 * (DENSE_STATES as u64).min(window * cells);
+    let reservations = dense + 16 * states + cells * window / 8 + 8 * cells;
+    // A search's time limit is at most the plan's horizon plus the cells.
+    let stamps = 4 * (DENSE_STATES as u64).min((window + cells) * cells);
+    let search = stamps + 5 * SEARCH_EXPANSIONS * 12 + 24 * (window + cells);
+    tables + reservations + search
+}
+
+/// Distance tables for `goals`, built in parallel a chunk at a time; `None` if the
+/// limits are reached first (a large map's tables take long enough to matter).
+fn tables_within(grid: &Grid, goals: &[Cell], limits: &Limits) -> Option<Vec<DistTable>> {
+    let mut out = Vec::with_capacity(goals.len());
+    for chunk in goals.chunks(TABLES_PER_CHECK) {
+        if limits.reached(0) {
+            return None;
+        }
+        out.extend(build_all(grid, chunk));
+    }
+    Some(out)
 }
 
 /// Parameters of [`Improving`].
@@ -261,11 +283,12 @@ impl Default for ImproveConfig {
     }
 }
 
-/// A solver followed by [`improve`] on its solution. The search's LB is kept, so the
-/// reported `SOC <= w * LB` still holds; the stats' `runtime_ms` includes the
-/// improvement, whose own time is `phase_ms["improve"]`. The improvement stops at the
-/// budget's deadline and cancel flag, and is skipped when [`estimated_bytes`] exceeds
-/// its memory cap.
+/// A solver followed by [`improve`] on its solution, under the inner solver's name. The
+/// search's LB is kept, so the reported `SOC <= w * LB` still holds; the stats'
+/// `runtime_ms` includes the improvement, whose own time (distance tables included) is
+/// `phase_ms["improve"]`. The improvement stops at its own time, the budget's deadline
+/// and cancel flag, and is skipped (`stats.improve` stays `None`) when
+/// [`estimated_bytes`] exceeds the budget's memory cap.
 #[derive(Debug)]
 pub struct Improving<S> {
     pub inner: S,
@@ -290,22 +313,33 @@ impl<S: Solver> Solver for Improving<S> {
             return report;
         }
         let t = Instant::now();
-        // A zero time means: only the try limit (and the budget's own deadline).
-        let own = (!self.config.time.is_zero()).then(|| t + self.config.time);
+        // A zero time means: only the try limit (and the budget's own deadline); a time
+        // too large for the clock, no limit of its own.
+        let own = (!self.config.time.is_zero()).then(|| t.checked_add(self.config.time)).flatten();
         let deadline = match (own, budget.deadline) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         };
         let limits = Limits { deadline, max_tries: self.config.max_tries, cancel: budget.cancel.clone() };
-        let dist = build_all(&instance.grid, &instance.goals);
-        let setting = Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
+        // The tables count against the improvement's time.
         let mut paths = solution.clone().trimmed(&instance.goals).paths;
-        let r = improve(setting, &mut paths, self.config.group, self.config.seed, &limits);
+        let r = match tables_within(&instance.grid, &instance.goals, &limits) {
+            Some(dist) => {
+                let setting =
+                    Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
+                improve(setting, &mut paths, self.config.group, self.config.seed, &limits)
+            }
+            None => {
+                let soc = paths.iter().map(|p| cost(p)).sum();
+                Report { soc_before: soc, soc_after: soc, ..Report::default() }
+            }
+        };
         let improved = Solution::new(paths);
         let stats = &mut report.stats;
         stats.soc = improved.soc(&instance.goals);
         stats.makespan = improved.makespan(&instance.goals);
-        stats.improve = Some(ImproveFigures { soc_before: r.soc_before, tried: r.tried, kept: r.kept });
+        stats.improve =
+            Some(ImproveFigures { soc_before: r.soc_before, tried: r.tried, kept: r.kept, expanded: r.expanded });
         stats.phase_ms.insert("improve".into(), t.elapsed().as_secs_f64() * 1e3);
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
         report.outcome = Outcome::Solved(improved);
@@ -374,6 +408,10 @@ mod tests {
         let past = Budget { deadline: Some(Instant::now()), ..Budget::default() };
         let r = improving(sol.clone(), Some(10)).solve(&inst, &past);
         assert_eq!((r.stats.soc, r.stats.improve.as_ref().map(|f| f.tried)), (Some(9), Some(0)));
+        // a time too large for the clock: the attempt limit still holds
+        let mut huge = improving(sol.clone(), Some(1));
+        huge.config.time = Duration::MAX;
+        assert_eq!(huge.solve(&inst, &Budget::unlimited()).stats.soc, Some(6));
         // a memory cap its tables would not fit under: skipped
         let r = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited().with_memory(1 << 20));
         assert!(r.stats.improve.is_none() && r.stats.soc == Some(9));

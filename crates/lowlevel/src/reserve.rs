@@ -170,11 +170,6 @@ impl Reservations {
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {
         (0..=self.horizon).rev().find(|&t| self.bit(cell, t))
     }
-
-    /// Approximate bytes held.
-    pub fn bytes(&self) -> usize {
-        self.dense.len() * 4 + self.moving.capacity() * 13 + self.busy.len() * 8 + self.resting.len() * 8
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -189,16 +184,22 @@ struct Node {
 pub enum Safe {
     /// A shortest path that collides with no one in the table.
     Path(Vec<Cell>),
-    /// None exists (the start is taken, or the goal stays taken).
-    None,
+    /// No such path arrives by the limit: none exists at all (the start is taken, the
+    /// goal is another agent's resting cell, walls of reserved states), or every one is
+    /// longer than the limit.
+    NoPath,
     /// The expansion limit was reached first.
     GaveUp,
 }
 
 /// Space-time A* among reserved paths, with reusable scratch space.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct ShortestSafe {
     nodes: Vec<Node>,
+    /// The buckets the last search may have filled (`0..used`).
+    used: usize,
+    /// At most this many states in the dense part of the visited table.
+    dense_cap: usize,
     /// OPEN as buckets by `f` (the heuristic is consistent, so the lowest non-empty
     /// bucket only moves up); each bucket is a stack, so the node pushed last (a child
     /// of the last expansion: the deepest) comes out first among equal `f`.
@@ -213,9 +214,31 @@ pub struct ShortestSafe {
     pub expanded: u64,
 }
 
+impl Default for ShortestSafe {
+    fn default() -> Self {
+        ShortestSafe::with_dense_cap(DENSE_STATES)
+    }
+}
+
 impl ShortestSafe {
     pub fn new() -> ShortestSafe {
         ShortestSafe::default()
+    }
+
+    /// A search whose visited table keeps at most `cap` states dense (the rest hashed;
+    /// [`DENSE_STATES`] by default).
+    pub fn with_dense_cap(cap: usize) -> ShortestSafe {
+        ShortestSafe {
+            nodes: Vec::new(),
+            used: 0,
+            dense_cap: cap,
+            buckets: Vec::new(),
+            stamp: Vec::new(),
+            generation: 0,
+            cells: 0,
+            seen: HashMap::new(),
+            expanded: 0,
+        }
     }
 
     /// A shortest path from `start` to `goal` that collides with nobody in `table` and
@@ -230,19 +253,20 @@ impl ShortestSafe {
         limit: u32,
         max_expansions: u64,
     ) -> Safe {
-        self.nodes.clear();
-        for b in &mut self.buckets {
-            b.clear();
-        }
-        if self.buckets.len() <= limit as usize {
-            self.buckets.resize_with(limit as usize + 1, Vec::new);
-        }
-        self.seen.clear();
         let cells = grid.num_cells();
         // Once nobody moves any more, a shortest path needs fewer steps than there are
         // cells: no later arrival is ever the shortest.
         let limit = limit.min(table.horizon.saturating_add(cells as u32).saturating_add(1));
-        let window = (limit as usize + 1).min(DENSE_STATES / cells.max(1));
+        self.nodes.clear();
+        for b in &mut self.buckets[..self.used] {
+            b.clear();
+        }
+        self.used = limit as usize + 1;
+        if self.buckets.len() < self.used {
+            self.buckets.resize_with(self.used, Vec::new);
+        }
+        self.seen.clear();
+        let window = (limit as usize + 1).min(self.dense_cap / cells.max(1));
         if self.cells != cells || self.generation == u32::MAX {
             self.stamp.clear();
             self.generation = 0;
@@ -254,12 +278,12 @@ impl ShortestSafe {
         self.generation += 1;
         let generation = self.generation;
         if table.occupant(start, 0).is_some() || dist.get(start) == UNREACHABLE {
-            return Safe::None;
+            return Safe::NoPath;
         }
         // The agent may stop on its goal only once nobody passes it any more.
         let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
         if table.resting[goal.idx()].1 != NOBODY {
-            return Safe::None;
+            return Safe::NoPath;
         }
         let h = |c: Cell, t: u32| dist.get(c).max(earliest.saturating_sub(t));
         let push = |s: &mut ShortestSafe, cell: Cell, t: u32, parent: u32| {
@@ -312,7 +336,13 @@ impl ShortestSafe {
             }
         }
         self.expanded += expanded;
-        Safe::None
+        Safe::NoPath
+    }
+
+    /// Makes the next searches run through the wrap of the generation counter.
+    #[cfg(test)]
+    fn near_wrap(&mut self) {
+        self.generation = u32::MAX - 1;
     }
 
     fn path_to(&self, mut id: u32) -> Vec<Cell> {
@@ -324,14 +354,6 @@ impl ShortestSafe {
         }
         path.reverse();
         path
-    }
-
-    /// Approximate bytes held.
-    pub fn bytes(&self) -> usize {
-        self.nodes.capacity() * std::mem::size_of::<Node>()
-            + self.buckets.iter().map(|b| b.capacity() * 4 + 24).sum::<usize>()
-            + self.stamp.len() * 4
-            + self.seen.capacity() * 9
     }
 }
 
@@ -425,22 +447,118 @@ mod tests {
         // only corridor: there is no way past it.
         let corridor = Grid::from_ascii(".....");
         let other = cells(&corridor, &[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]);
-        assert_eq!(plan(&corridor, &[other], 64, (4, 0), (3, 0), 50), Safe::None);
+        assert_eq!(plan(&corridor, &[other], 64, (4, 0), (3, 0), 50), Safe::NoPath);
     }
 
     #[test]
     fn no_path_when_the_start_is_taken_or_the_limit_is_too_tight() {
         let grid = Grid::from_ascii("....");
         let other = cells(&grid, &[(1, 0), (0, 0)]);
-        assert_eq!(plan(&grid, &[other], 8, (1, 0), (3, 0), 50), Safe::None, "start taken at t = 0");
-        assert_eq!(plan(&grid, &[], 8, (0, 0), (3, 0), 2), Safe::None, "3 steps needed");
+        assert_eq!(plan(&grid, &[other], 8, (1, 0), (3, 0), 50), Safe::NoPath, "start taken at t = 0");
+        assert_eq!(plan(&grid, &[], 8, (0, 0), (3, 0), 2), Safe::NoPath, "3 steps needed");
         assert!(matches!(plan(&grid, &[], 8, (0, 0), (3, 0), 3), Safe::Path(_)));
+    }
+
+    /// The shortest arrival by brute force: breadth-first over `(cell, t)` up to `limit`.
+    fn brute_force(grid: &Grid, table: &Reservations, start: Cell, goal: Cell, limit: u32) -> Option<u32> {
+        if table.occupant(start, 0).is_some() || table.resting[goal.idx()].1 != NOBODY {
+            return None;
+        }
+        let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
+        let mut layer = vec![start];
+        for t in 0..=limit {
+            if t >= earliest && layer.contains(&goal) {
+                return Some(t);
+            }
+            let mut next: Vec<Cell> = Vec::new();
+            for &c in &layer {
+                for n in std::iter::once(c).chain(grid.neighbors(c)) {
+                    if !table.blocked(c, n, t) && !next.contains(&n) {
+                        next.push(n);
+                    }
+                }
+            }
+            layer = next;
+        }
+        None
+    }
+
+    #[test]
+    fn searches_match_brute_force_through_every_table_layout() {
+        // A small deterministic generator (the test needs no more).
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut rand = |n: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n) as u32
+        };
+        let (mut compared, mut found) = (0, 0);
+        for case in 0..300 {
+            let (w, h) = (3 + rand(4), 2 + rand(4));
+            let free: Vec<bool> = (0..w * h).map(|_| rand(5) > 0).collect();
+            let grid = Grid::from_mask(w, h, &free);
+            let cells: Vec<Cell> = (0..grid.num_cells() as u32).map(Cell).collect();
+            if cells.len() < 3 {
+                continue;
+            }
+            // Others planned one by one against those before them (window 0 to 4: the
+            // dense part covers none, some or all of the paths).
+            let mut table = Reservations::new(grid.num_cells(), case % 5);
+            let mut search = ShortestSafe::new();
+            let mut used: Vec<Cell> = Vec::new();
+            for a in 0..rand(4) {
+                let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
+                if used.contains(&s) || used.contains(&g) {
+                    continue;
+                }
+                let dist = DistTable::bfs(&grid, g);
+                if let Safe::Path(p) = search.search(&grid, &dist, (s, g), &table, 40, 100_000) {
+                    table.insert(a, &p);
+                    used.extend([s, g]);
+                }
+            }
+            let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
+            let dist = DistTable::bfs(&grid, g);
+            if dist.get(s) == UNREACHABLE {
+                continue;
+            }
+            let limit = rand(30);
+            let expected = brute_force(&grid, &table, s, g, limit);
+            let mut wrapping = ShortestSafe::new();
+            wrapping.near_wrap();
+            let searchers = [
+                ShortestSafe::new(),
+                ShortestSafe::with_dense_cap(0),
+                ShortestSafe::with_dense_cap(grid.num_cells() * 3),
+                wrapping,
+            ];
+            for mut searcher in searchers {
+                for _ in 0..2 {
+                    let got = match searcher.search(&grid, &dist, (s, g), &table, limit, 1_000_000) {
+                        Safe::Path(p) => {
+                            for t in 0..p.len() - 1 {
+                                assert!(!table.blocked(p[t], p[t + 1], t as u32), "case {case}: collision in {p:?}");
+                            }
+                            assert_eq!((p[0], *p.last().unwrap()), (s, g));
+                            Some(p.len() as u32 - 1)
+                        }
+                        Safe::NoPath => None,
+                        Safe::GaveUp => panic!("case {case}: gave up"),
+                    };
+                    assert_eq!(got, expected, "case {case}: {w}x{h}, limit {limit}");
+                }
+            }
+            compared += 1;
+            found += u32::from(expected.is_some());
+        }
+        assert!(compared > 100 && found > 30 && found < compared, "{compared} compared, {found} with a path");
     }
 
     #[test]
     fn a_resting_agent_in_the_only_corridor_blocks_the_way() {
         let grid = Grid::from_ascii(".....");
         let rester = cells(&grid, &[(2, 0)]);
-        assert_eq!(plan(&grid, &[rester], 16, (0, 0), (4, 0), 200), Safe::None);
+        assert_eq!(plan(&grid, &[rester], 16, (0, 0), (4, 0), 200), Safe::NoPath);
     }
 }

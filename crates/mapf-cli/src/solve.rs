@@ -177,6 +177,9 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     let report = solver.solve(instance, &budget);
     let SolveReport { outcome, stats } = &report;
     say(summary(&report));
+    if !args.improve.is_zero() && outcome.solution().is_some() && stats.improve.is_none() {
+        say("note: --improve skipped: its tables would not fit the memory limit".into());
+    }
     if let (Some(imp), Some(soc)) = (&stats.improve, stats.soc) {
         let ms = stats.phase_ms.get("improve").copied().unwrap_or(0.0);
         say(format!(

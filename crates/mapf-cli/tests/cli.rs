@@ -135,6 +135,13 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     // ECBS leaves room on this instance (SOC/LB about 1.1): half a second finds some.
     assert!(soc(&improved) < soc(&plain), "{} -> {}", soc(&plain), soc(&improved));
     assert!(json["stats"]["phase_ms"]["improve"].as_f64().unwrap() <= 1000.0, "{json}");
+    // Under a memory limit that holds the search but not the improvement's tables, the
+    // search's plan comes back and the CLI says why it was not improved.
+    let small = mapf(&["solve", "--improve", "0.5", "--memory-limit-mb", "20", "-o", &s(&improved)]);
+    small.expect(0, &["note: --improve skipped: its tables would not fit the memory limit"]);
+    assert_eq!(soc(&improved), soc(&plain));
+    // A time too large for the clock is no limit of its own (no overflow).
+    mapf(&["solve", "-q", "--improve", "1e19", "-t", "5"]).expect(0, &[]);
 }
 
 #[test]

@@ -246,6 +246,9 @@ pub struct ImproveFigures {
     /// Replanning attempts, and how many lowered the SOC.
     pub tried: u64,
     pub kept: u64,
+    /// Expansions of the replanning searches (not in `ll_expanded`, the search's).
+    #[serde(default)]
+    pub expanded: u64,
 }
 
 #[cfg(test)]
