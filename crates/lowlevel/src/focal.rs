@@ -478,7 +478,7 @@ impl FocalSearch {
 
 /// The visited-table key of state `(cell, t)`.
 #[inline]
-fn state_key(cell: Cell, t: u32) -> u64 {
+pub(crate) fn state_key(cell: Cell, t: u32) -> u64 {
     (t as u64) << 32 | cell.0 as u64
 }
 

@@ -14,7 +14,10 @@
 
 use crate::dist::{DistTable, build_all, table_bytes};
 use crate::reserve::{DENSE_STATES, Reservations, Safe, ShortestSafe};
+use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
+use rand_chacha::ChaCha8Rng;
+use rand_core::SeedableRng;
 use std::time::{Duration, Instant};
 
 /// Expansions one replanning search may spend.
@@ -33,31 +36,16 @@ pub const STALE_TRIES_PER_AGENT: u64 = 20;
 /// When to stop improving (whichever comes first; at least one should be set).
 #[derive(Clone, Debug, Default)]
 pub struct Limits {
-    pub deadline: Option<Instant>,
+    /// Its deadline and cancel flag (Ctrl-C) are checked before every attempt.
+    pub budget: Budget,
     /// Replanning attempts (single agents and groups alike).
     pub max_tries: Option<u64>,
-    /// Checked with the deadline (Ctrl-C).
-    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Limits {
     fn reached(&self, tries: u64) -> bool {
-        self.max_tries.is_some_and(|m| tries >= m)
-            || self.deadline.is_some_and(|d| Instant::now() >= d)
-            || self.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+        self.max_tries.is_some_and(|m| tries >= m) || self.budget.check_time().is_err()
     }
-}
-
-/// What an improvement did.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Report {
-    pub soc_before: u64,
-    pub soc_after: u64,
-    /// Replanning attempts, and how many were kept.
-    pub tried: u64,
-    pub kept: u64,
-    /// Expansions of the replanning searches.
-    pub expanded: u64,
 }
 
 /// The instance data an improvement reads.
@@ -73,28 +61,10 @@ fn cost(path: &[Cell]) -> u64 {
     (path.len() - 1) as u64
 }
 
-/// A small seeded generator (SplitMix64): the improvement's only randomness.
-#[derive(Debug)]
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform enough in `0..n` for picking (n is far below 2^32).
-    fn below(&mut self, n: usize) -> usize {
-        (((self.next() >> 32) * n as u64) >> 32) as usize
-    }
-}
-
 /// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
 /// place. `group` is the most agents replanned together (at least 1).
-pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64, limits: &Limits) -> Report {
+/// Returns what it did; `soc_before` is the plan's SOC as given.
+pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64, limits: &Limits) -> ImproveFigures {
     let n = paths.len();
     // Room for paths up to twice the longest one in the dense part.
     let longest = paths.iter().map(|p| p.len()).max().unwrap_or(0);
@@ -102,9 +72,9 @@ pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64,
     for (a, p) in paths.iter().enumerate() {
         table.insert(a as u32, p);
     }
-    let mut report = Report { soc_before: paths.iter().map(|p| cost(p)).sum(), ..Report::default() };
+    let mut report = ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() };
     let mut search = ShortestSafe::new();
-    let mut rng = Mix(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
     let delayed = |paths: &[Vec<Cell>]| -> Vec<usize> { (0..n).filter(|&a| cost(&paths[a]) > lb[a]).collect() };
 
@@ -131,12 +101,12 @@ pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64,
             if limits.reached(report.tried) {
                 break 'groups;
             }
-            let a = candidates[rng.below(candidates.len())];
+            let a = candidates[below(&mut rng, candidates.len())];
             members.clear();
             members.push(a);
             blockers(s, a, &table, &mut rng, group, &mut members);
             for i in (1..members.len()).rev() {
-                members.swap(i, rng.below(i + 1));
+                members.swap(i, below(&mut rng, i + 1));
             }
             report.tried += 1;
             if replan(s, paths, &members, &lb, &mut table, &mut search) {
@@ -147,14 +117,20 @@ pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64,
             }
         }
     }
-    report.soc_after = paths.iter().map(|p| cost(p)).sum();
     report.expanded = search.expanded;
     report
 }
 
 /// Adds to `members` (up to `size`) the agents found on one of `a`'s shortest paths
 /// from its start (a random one), at the times `a` would be there or one step later.
-fn blockers(s: Setting<'_>, a: usize, table: &Reservations, rng: &mut Mix, size: usize, members: &mut Vec<usize>) {
+fn blockers(
+    s: Setting<'_>,
+    a: usize,
+    table: &Reservations,
+    rng: &mut ChaCha8Rng,
+    size: usize,
+    members: &mut Vec<usize>,
+) {
     let (goal, dist) = (s.goals[a], &s.dist[a]);
     let (mut c, mut t) = (s.starts[a], 0u32);
     let mut closer = Vec::with_capacity(4);
@@ -173,7 +149,7 @@ fn blockers(s: Setting<'_>, a: usize, table: &Reservations, rng: &mut Mix, size:
         let d = dist.get(c);
         closer.clear();
         closer.extend(s.grid.neighbors(c).filter(|&m| dist.get(m) < d));
-        c = closer[rng.below(closer.len())];
+        c = closer[below(rng, closer.len())];
         t += 1;
     }
 }
@@ -320,26 +296,25 @@ impl<S: Solver> Solver for Improving<S> {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         };
-        let limits = Limits { deadline, max_tries: self.config.max_tries, cancel: budget.cancel.clone() };
+        let limits = Limits {
+            budget: Budget { deadline, cancel: budget.cancel.clone(), ..Budget::default() },
+            max_tries: self.config.max_tries,
+        };
         // The tables count against the improvement's time.
         let mut paths = solution.clone().trimmed(&instance.goals).paths;
-        let r = match tables_within(&instance.grid, &instance.goals, &limits) {
+        let figures = match tables_within(&instance.grid, &instance.goals, &limits) {
             Some(dist) => {
                 let setting =
                     Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
                 improve(setting, &mut paths, self.config.group, self.config.seed, &limits)
             }
-            None => {
-                let soc = paths.iter().map(|p| cost(p)).sum();
-                Report { soc_before: soc, soc_after: soc, ..Report::default() }
-            }
+            None => ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() },
         };
         let improved = Solution::new(paths);
         let stats = &mut report.stats;
         stats.soc = improved.soc(&instance.goals);
         stats.makespan = improved.makespan(&instance.goals);
-        stats.improve =
-            Some(ImproveFigures { soc_before: r.soc_before, tried: r.tried, kept: r.kept, expanded: r.expanded });
+        stats.improve = Some(figures);
         stats.phase_ms.insert("improve".into(), t.elapsed().as_secs_f64() * 1e3);
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
         report.outcome = Outcome::Solved(improved);

@@ -10,16 +10,12 @@
 //! planned against it).
 
 use crate::dist::{DistTable, UNREACHABLE};
+use crate::focal::state_key;
 use hashbrown::HashMap;
 use hashbrown::hash_map::Entry;
 use mapf_core::{Cell, Grid};
 
 const NOBODY: u32 = u32::MAX;
-
-#[inline]
-fn key(cell: Cell, t: u32) -> u64 {
-    (t as u64) << 32 | cell.0 as u64
-}
 
 /// At most this many entries (4 bytes each) in the dense part of a [`Reservations`].
 pub const DENSE_STATES: usize = 1 << 22;
@@ -88,7 +84,7 @@ impl Reservations {
             let a = self.dense[t as usize * self.cells + cell.idx()];
             (a != NOBODY).then_some(a)
         } else {
-            self.moving.get(&key(cell, t)).copied()
+            self.moving.get(&state_key(cell, t)).copied()
         }
     }
 
@@ -106,7 +102,7 @@ impl Reservations {
             self.set_bit(c, t, true);
             let prev = match self.slot(c, t) {
                 Some(e) => std::mem::replace(e, agent),
-                None => self.moving.insert(key(c, t), agent).unwrap_or(NOBODY),
+                None => self.moving.insert(state_key(c, t), agent).unwrap_or(NOBODY),
             };
             debug_assert_eq!(prev, NOBODY, "vertex conflict at {c:?}, t = {t}");
         }
@@ -127,7 +123,7 @@ impl Reservations {
                     true
                 }
                 Some(_) => false,
-                None => match self.moving.entry(key(c, t)) {
+                None => match self.moving.entry(state_key(c, t)) {
                     Entry::Occupied(e) if *e.get() == agent => {
                         e.remove();
                         true
@@ -155,14 +151,25 @@ impl Reservations {
         self.mover(cell, t)
     }
 
+    /// Whether someone is at `cell` at time `t` (no agent lookup: one bit, or the
+    /// resting cell).
+    #[inline]
+    fn taken(&self, cell: Cell, t: u32) -> bool {
+        self.resting[cell.idx()].0 <= t || self.bit(cell, t)
+    }
+
     /// Whether moving `from -> to` between `t` and `t + 1` collides with someone: a
-    /// vertex conflict at `(to, t + 1)` or a swap with the agent at `to` at `t`.
+    /// vertex conflict at `(to, t + 1)` or a swap with the agent moving at `to` at `t`
+    /// (agents are looked up only when both states are taken).
     #[inline]
     pub fn blocked(&self, from: Cell, to: Cell, t: u32) -> bool {
-        if self.occupant(to, t + 1).is_some() {
+        if self.taken(to, t + 1) {
             return true;
         }
-        from != to && self.occupant(to, t).is_some_and(|x| self.occupant(from, t + 1) == Some(x))
+        from != to
+            && self.bit(to, t)
+            && self.taken(from, t + 1)
+            && self.mover(to, t).is_some_and(|x| self.occupant(from, t + 1) == Some(x))
     }
 
     /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
@@ -277,7 +284,7 @@ impl ShortestSafe {
         }
         self.generation += 1;
         let generation = self.generation;
-        if table.occupant(start, 0).is_some() || dist.get(start) == UNREACHABLE {
+        if table.taken(start, 0) || dist.get(start) == UNREACHABLE {
             return Safe::NoPath;
         }
         // The agent may stop on its goal only once nobody passes it any more.
@@ -303,7 +310,7 @@ impl ShortestSafe {
                 *e = generation;
                 new
             } else {
-                s.seen.insert(key(cell, t), ()).is_none()
+                s.seen.insert(state_key(cell, t), ()).is_none()
             }
         };
         first_visit(self, start, 0);

@@ -38,11 +38,12 @@ fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
-/// A uniform integer in `0..n`, without modulo bias.
+/// A uniform integer in `0..n`, without modulo bias (also the improvement's picks in
+/// `lowlevel::improve`).
 ///
 /// # Panics
 /// If `n == 0`.
-fn below<R: Rng + ?Sized>(rng: &mut R, n: usize) -> usize {
+pub fn below<R: Rng + ?Sized>(rng: &mut R, n: usize) -> usize {
     assert!(n > 0, "below(0)");
     let n = n as u64;
     // 2^64 mod n: accepting only x >= this leaves a multiple of n values.
