@@ -98,7 +98,7 @@ enum AlgoName {
 }
 
 /// DP-ECBS's distribution rule (`dp_ecbs::Distribution` without its seed). Its names
-/// (`random`, `deterministic`, `leader`) are the same on a child's command line, in
+/// (`random`, `deterministic`, `leader`, `portfolio`) are the same on a child's command line, in
 /// experiment files and in records.
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -111,16 +111,19 @@ pub enum Rule {
     Deterministic,
     /// Thread 0 runs serial ECBS and sends copies of the other children to the helpers.
     Leader,
+    /// Each thread searches its own tree from a copy of the root, split in its own order.
+    Portfolio,
 }
 
 impl Rule {
-    pub const ALL: [Rule; 3] = [Rule::Deterministic, Rule::Random, Rule::Leader];
+    pub const ALL: [Rule; 4] = [Rule::Deterministic, Rule::Random, Rule::Leader, Rule::Portfolio];
 
     pub fn name(self) -> &'static str {
         match self {
             Rule::Random => "random",
             Rule::Deterministic => "deterministic",
             Rule::Leader => "leader",
+            Rule::Portfolio => "portfolio",
         }
     }
 
@@ -255,7 +258,7 @@ impl RunConfig {
     }
 
     fn ecbs(&self) -> EcbsConfig {
-        EcbsConfig { w: self.w, bypass: self.bypass, ll_effort_cap: self.ll_effort_cap }
+        EcbsConfig { w: self.w, bypass: self.bypass, ll_effort_cap: self.ll_effort_cap, ..EcbsConfig::default() }
     }
 
     /// The solver this configuration names, with the improvement after it if any.
@@ -277,6 +280,7 @@ impl RunConfig {
                     Rule::Random => Distribution::Random { seed: DISTRIBUTION_SEED },
                     Rule::Deterministic => Distribution::Deterministic,
                     Rule::Leader => Distribution::Leader,
+                    Rule::Portfolio => Distribution::Portfolio,
                 };
                 Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
             }

@@ -12,7 +12,7 @@ mod worker;
 
 use bound::{Finish, Shared};
 use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
-use ecbs_serial::{EcbsConfig, Expander, Problem};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Problem};
 use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
 use std::sync::Arc;
 use std::time::Instant;
@@ -31,6 +31,30 @@ pub enum Distribution {
     /// leaves for later, and whichever thread first pops a conflict-free node within
     /// the bound ends the run. (Not one of the paper's rules.)
     Leader,
+    /// Every thread searches a tree of its own from a copy of thread 0's root and keeps
+    /// all its children: thread 0 splits on the earliest conflict as serial ECBS does,
+    /// thread `i > 0` on any of the node's conflicts, picked by a hash seeded with `i`
+    /// ([`PORTFOLIO_FIRST`]), so the trees part at the first split. Each tree's own lower bound certifies
+    /// its solutions (its frontier covers every solution), and whichever thread first
+    /// pops a conflict-free node within its bound ends the run. (Not one of the paper's
+    /// rules.)
+    Portfolio,
+}
+
+/// A portfolio helper splits on one of the node's this many earliest conflicts (0: any
+/// of them). On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the
+/// portfolio solved 7 of 10 with 0 and 6 with 4; serial ECBS solves 3 in 60 s.
+pub const PORTFOLIO_FIRST: usize = 0;
+
+impl Distribution {
+    /// How thread `me` chooses the conflict it splits on under this rule, given the
+    /// configuration's own choice (thread 0 and every thread of the other rules).
+    pub fn choice(self, me: usize, configured: ConflictChoice) -> ConflictChoice {
+        match self {
+            Distribution::Portfolio if me > 0 => ConflictChoice::Seeded { seed: me as u64, first: PORTFOLIO_FIRST },
+            _ => configured,
+        }
+    }
 }
 
 /// Parameters of DP-ECBS.
@@ -79,10 +103,14 @@ impl Solver for DpEcbs {
                 let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
                 let shared = Shared::new(threads);
-                let mut expanders: Vec<Expander> = (0..threads)
-                    .map(|_| Expander::new(problem.clone(), cfg.ecbs.bypass, cfg.ecbs.ll_effort_cap))
-                    .collect();
                 let rule = cfg.distribution;
+                let mut expanders: Vec<Expander> = (0..threads)
+                    .map(|i| {
+                        let mut ex = Expander::new(problem.clone(), cfg.ecbs.bypass, cfg.ecbs.ll_effort_cap);
+                        ex.choice = rule.choice(i, cfg.ecbs.choice);
+                        ex
+                    })
+                    .collect();
                 let per_thread = std::thread::scope(|s| {
                     let handles: Vec<_> = expanders
                         .iter_mut()

@@ -40,8 +40,12 @@ pub fn work(
         Distribution::Random { seed } => {
             Some(ChaCha8Rng::seed_from_u64(seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
         }
-        Distribution::Deterministic | Distribution::Leader => None,
+        Distribution::Deterministic | Distribution::Leader | Distribution::Portfolio => None,
     };
+    let portfolio = rule == Distribution::Portfolio;
+    // Whether this thread holds a tree of its own yet (the portfolio rule only): once it
+    // does, its OPEN alone is that tree's frontier.
+    let mut have_tree = false;
     // The leader's next helper (the leader rule only).
     let mut next_helper = 1;
     let mut root_figures = None;
@@ -52,6 +56,15 @@ pub fn work(
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 root_figures = Some(RootFigures { ms, conflicts: root.conflicts.len() as u64 });
                 shared.add_bytes(root.bytes());
+                if portfolio {
+                    for to in 1..n {
+                        shared.add_live(1);
+                        shared.add_bytes(root.bytes());
+                        stats.sent += 1;
+                        shared.send(to, root.clone());
+                    }
+                    have_tree = true;
+                }
                 open.push_node(root);
             }
             Err(Failure::Stopped(s)) => shared.finish(Finish::Stopped(s)),
@@ -59,14 +72,17 @@ pub fn work(
         }
     }
     while !shared.is_done() {
-        stats.received += shared.drain_and_raise(me, &mut open) as u64;
+        let received = shared.drain_and_raise(me, &mut open);
+        stats.received += received as u64;
+        have_tree |= portfolio && received > 0;
         // every thread has scratch space like this one's
         let held = || ex.problem.fixed_bytes() + ex.scratch_bytes() * n as u64 + shared.bytes.load(Relaxed);
         if let Err(s) = budget.check_held(shared.expansions.load(Relaxed), held) {
             shared.finish(Finish::Stopped(s));
             break;
         }
-        if shared.live.load(SeqCst) == 0 {
+        // A portfolio thread's tree alone covers every solution, so its end is the end.
+        if shared.live.load(SeqCst) == 0 || (have_tree && open.is_empty()) {
             shared.finish(Finish::Exhausted);
             break;
         }
@@ -76,7 +92,9 @@ pub fn work(
             stats.idle_ms += t.elapsed().as_secs_f64() * 1e3;
             continue;
         }
-        let lb = shared.global_lb();
+        // A portfolio thread's own tree bounds OPT by itself (every solution lies under one
+        // of its frontier nodes), and its frontier is its OPEN: nothing is in flight.
+        let lb = if portfolio { shared.published(me) } else { shared.global_lb() };
         let threshold = threshold_of(w, lb);
         open.set_threshold(threshold);
         let node = open.pop_focal().or_else(|| open.pop_open()).expect("open is not empty");
@@ -127,7 +145,7 @@ pub fn work(
                 for (k, child) in children.into_iter().enumerate() {
                     let to = match &mut rng {
                         Some(r) => (r.next_u64() % n as u64) as usize,
-                        None if k == keep || rule == Distribution::Leader => me,
+                        None if k == keep || rule == Distribution::Leader || portfolio => me,
                         None => (me + 1) % n,
                     };
                     shared.add_bytes(child.bytes());

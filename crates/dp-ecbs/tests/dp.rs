@@ -39,7 +39,9 @@ fn one_thread_equals_serial_ecbs() {
         let Some(inst) = instance(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
         let serial = Ecbs::new(EcbsConfig::default()).solve(&inst, &budget);
-        for d in [Distribution::Random { seed }, Distribution::Deterministic, Distribution::Leader] {
+        for d in
+            [Distribution::Random { seed }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio]
+        {
             let r = dp(1, d, 2.0).solve(&inst, &budget);
             check_report(&inst, &r, 2.0);
             assert_eq!(r.outcome.status(), serial.outcome.status(), "{}", inst.name);
@@ -64,7 +66,12 @@ fn parallel_runs_solve_and_stay_in_bound() {
     for seed in 0..6 {
         let inst = instance(16, 16, 0.15, 40, seed).expect("instance");
         for threads in [2, 3, 8] {
-            for d in [Distribution::Random { seed }, Distribution::Deterministic, Distribution::Leader] {
+            for d in [
+                Distribution::Random { seed },
+                Distribution::Deterministic,
+                Distribution::Leader,
+                Distribution::Portfolio,
+            ] {
                 let r = dp(threads, d, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
@@ -102,11 +109,11 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
 
     #[test]
-    fn within_w_of_optimal_at_every_thread_count(inst in tiny(), wi in 0usize..3, rule in 0usize..3) {
+    fn within_w_of_optimal_at_every_thread_count(inst in tiny(), wi in 0usize..3, rule in 0usize..4) {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
-            let d = [Distribution::Random { seed: 7 }, Distribution::Deterministic, Distribution::Leader][rule];
+            let d = [Distribution::Random { seed: 7 }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio][rule];
             let cap = if matches!(exact.outcome, Outcome::Infeasible(_)) { 300 } else { 5_000 };
             let r = dp(threads, d, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
             check_report(&inst, &r, w);
@@ -140,10 +147,11 @@ fn stress_many_short_eight_thread_runs() {
         let agents = 4 + (seed % 23) as usize;
         let Some(inst) = instance(side, side, 0.2, agents, seed) else { continue };
         let cap = 1 + seed % 200;
-        let d = match seed % 3 {
+        let d = match seed % 4 {
             0 => Distribution::Random { seed },
             1 => Distribution::Deterministic,
-            _ => Distribution::Leader,
+            2 => Distribution::Leader,
+            _ => Distribution::Portfolio,
         };
         let r = dp(8, d, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
         check_report(&inst, &r, 1.0 + (seed % 5) as f64 * 0.25);

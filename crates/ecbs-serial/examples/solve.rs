@@ -11,7 +11,12 @@ fn main() {
         mapf_core::movingai::load_instance(Path::new(&args[1]), Path::new(&args[2]), args[3].parse().unwrap()).unwrap();
     let bypass = args.get(4).is_none_or(|s| s != "nobypass");
     let cap = std::env::var("MAPF_LL_CAP").ok().map(|s| s.parse().unwrap());
-    let mut s = Ecbs::new(EcbsConfig { w: 2.0, bypass, ll_effort_cap: cap.or(EcbsConfig::default().ll_effort_cap) });
+    let mut s = Ecbs::new(EcbsConfig {
+        w: 2.0,
+        bypass,
+        ll_effort_cap: cap.or(EcbsConfig::default().ll_effort_cap),
+        ..EcbsConfig::default()
+    });
     let r = s.solve(&inst, &Budget::unlimited().with_time_limit(Duration::from_secs(60)));
     if let Some(sol) = r.outcome.solution() {
         let v = mapf_core::validate::validate(&inst, sol);

@@ -3,7 +3,7 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{Expander, Expansion, Problem};
+use crate::expand::{ConflictChoice, Expander, Expansion, Problem};
 use crate::node::HlNode;
 use crate::queue::FocalQueue;
 use lowlevel::{Failure, threshold_of};
@@ -23,6 +23,8 @@ pub struct EcbsConfig {
     /// until the fewest-conflict path within the bound is proven). See
     /// [`lowlevel::Query::effort_cap`]; the bound and the lower bound stay exact.
     pub ll_effort_cap: Option<u64>,
+    /// Which conflict a split takes (default: the earliest).
+    pub choice: ConflictChoice,
 }
 
 /// The default [`EcbsConfig::ll_effort_cap`]. Measured by the `ll-cap` sweep
@@ -35,7 +37,12 @@ pub const DEFAULT_LL_EFFORT_CAP: u64 = 16384;
 
 impl Default for EcbsConfig {
     fn default() -> Self {
-        EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP) }
+        EcbsConfig {
+            w: 2.0,
+            bypass: true,
+            ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP),
+            choice: ConflictChoice::Earliest,
+        }
     }
 }
 
@@ -104,6 +111,7 @@ impl Solver for Ecbs {
                 let problem = Arc::new(Problem::new(instance.clone(), self.config.w));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
                 let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
+                ex.choice = self.config.choice;
                 let o = run(&mut ex, budget, &mut stats);
                 let ll = ex.ll_counters();
                 stats.ll_expanded = ll.expanded;

@@ -18,7 +18,7 @@
 
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::reference::{ExactSolver, MAX_AGENTS};
-use ecbs_serial::{Ecbs, EcbsConfig};
+use ecbs_serial::{ConflictChoice, Ecbs, EcbsConfig};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, SolveReport, Solver};
 use proptest::prelude::*;
@@ -126,8 +126,13 @@ fn configs() -> Vec<EcbsConfig> {
     for w in [1.0, 1.2, 2.0] {
         for bypass in [true, false] {
             for ll_effort_cap in [None, Some(DEFAULT_LL_EFFORT_CAP), Some(1)] {
-                out.push(EcbsConfig { w, bypass, ll_effort_cap });
+                out.push(EcbsConfig { w, bypass, ll_effort_cap, ..EcbsConfig::default() });
             }
+        }
+        // Other split orders (DP-ECBS's portfolio threads use them): the bound and LB
+        // must not depend on which conflict a node is split on.
+        for choice in [ConflictChoice::Seeded { seed: 5, first: 0 }, ConflictChoice::Busiest] {
+            out.push(EcbsConfig { w, choice, ..EcbsConfig::default() });
         }
     }
     out
@@ -405,10 +410,11 @@ struct LargeTally {
 /// The configurations run on the larger grids.
 fn large_configs() -> Vec<EcbsConfig> {
     vec![
-        EcbsConfig { w: 1.2, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP) },
-        EcbsConfig { w: 1.5, bypass: true, ll_effort_cap: Some(1) },
-        EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP) },
-        EcbsConfig { w: 2.0, bypass: false, ll_effort_cap: None },
+        EcbsConfig { w: 1.2, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP), ..EcbsConfig::default() },
+        EcbsConfig { w: 1.5, bypass: true, ll_effort_cap: Some(1), ..EcbsConfig::default() },
+        EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP), ..EcbsConfig::default() },
+        EcbsConfig { w: 2.0, bypass: false, ll_effort_cap: None, ..EcbsConfig::default() },
+        EcbsConfig { w: 1.5, choice: ConflictChoice::Seeded { seed: 3, first: 4 }, ..EcbsConfig::default() },
     ]
 }
 
@@ -464,7 +470,7 @@ fn bypass_keeps_soc_within_w_times_lb() {
     let mut failures = Vec::new();
     for (case, ll_effort_cap) in cases {
         let inst = case.instance();
-        let config = EcbsConfig { w: 1.2, bypass: true, ll_effort_cap };
+        let config = EcbsConfig { w: 1.2, bypass: true, ll_effort_cap, ..EcbsConfig::default() };
         let r = Ecbs::new(config.clone()).solve(&inst, &Budget::unlimited().with_expansions(CAP));
         assert!(r.outcome.solution().is_some(), "{:?}", r.outcome);
         if let Err(e) = check_solved(&inst, &config, &r) {
@@ -490,7 +496,8 @@ struct ImproveTally {
 #[test]
 fn improving_keeps_plans_valid_bounded_and_never_worse() {
     use lowlevel::{ImproveConfig, Improving};
-    let config = EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP) };
+    let config =
+        EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP), ..EcbsConfig::default() };
     let improving = || Improving {
         inner: Ecbs::new(config.clone()),
         config: ImproveConfig { time: std::time::Duration::ZERO, max_tries: Some(200), ..ImproveConfig::default() },

@@ -34,6 +34,9 @@ pub enum DistributionArg {
     /// Thread 0 runs serial ECBS and sends copies of the children it leaves for later to
     /// the other threads
     Leader,
+    /// Each thread searches its own tree from thread 0's root, splitting on conflicts in
+    /// its own order (thread 0 as serial ECBS); the first solution ends the run
+    Portfolio,
 }
 
 /// The solver parameters of `mapf solve`, already range-checked by the parser.
@@ -85,6 +88,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
                 DistributionArg::Random => Distribution::Random { seed: params.seed },
                 DistributionArg::Deterministic => Distribution::Deterministic,
                 DistributionArg::Leader => Distribution::Leader,
+                DistributionArg::Portfolio => Distribution::Portfolio,
             };
             Ok(Box::new(DpEcbs::new(DpConfig { ecbs: ecbs_config(params), threads: params.threads, distribution })))
         }
@@ -99,7 +103,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
 
 fn ecbs_config(params: &Params) -> EcbsConfig {
     let ll_effort_cap = (params.ll_cap > 0).then_some(params.ll_cap);
-    EcbsConfig { w: params.w, bypass: params.bypass, ll_effort_cap }
+    EcbsConfig { w: params.w, bypass: params.bypass, ll_effort_cap, ..EcbsConfig::default() }
 }
 
 #[cfg(test)]

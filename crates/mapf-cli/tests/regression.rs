@@ -88,6 +88,7 @@ fn solvers() -> Vec<Entry> {
         Entry::parallel("dp-ecbs-t2", 2.0, || dp(2, Distribution::Random { seed: 0 })),
         Entry::parallel("dp-ecbs-t8-det", 2.0, || dp(8, Distribution::Deterministic)),
         Entry::parallel("dp-ecbs-t2-leader", 2.0, || dp(2, Distribution::Leader)),
+        Entry::parallel("dp-ecbs-t3-portfolio", 2.0, || dp(3, Distribution::Portfolio)),
         // PB-ECBS is deterministic at any thread count; alpha = 1 runs its phase here.
         Entry::all("pb-ecbs-t1", 2.0, || pb(1)),
         Entry::all("pb-ecbs-t2", 2.0, || pb(2)),

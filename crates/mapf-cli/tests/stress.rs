@@ -90,7 +90,7 @@ fn random_ecbs_config(rng: &mut ChaCha8Rng) -> EcbsConfig {
         1 => Some(DEFAULT_LL_EFFORT_CAP),
         _ => Some(1 + below(rng, 512)),
     };
-    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap }
+    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap, ..EcbsConfig::default() }
 }
 
 /// The solvers under test, each with random parameters: its name, w, threads and the
@@ -100,10 +100,11 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
     let dp = DpConfig {
         ecbs: random_ecbs_config(rng),
         threads: 1 + below(rng, 8) as usize,
-        distribution: match below(rng, 3) {
+        distribution: match below(rng, 4) {
             0 => Distribution::Random { seed: rng.next_u64() },
             1 => Distribution::Deterministic,
-            _ => Distribution::Leader,
+            2 => Distribution::Leader,
+            _ => Distribution::Portfolio,
         },
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];
