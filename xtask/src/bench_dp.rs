@@ -27,12 +27,14 @@ pub struct SolverSpec {
 pub const SERIAL: &str = "ecbs";
 
 /// The solvers, in run order: serial ECBS, DP-ECBS at 1 thread (the rule does not matter
-/// there), and DP-ECBS at 2 threads with each distribution rule.
-pub const SOLVERS: [SolverSpec; 4] = [
+/// there), DP-ECBS at 2 threads with each of the paper's distribution rules, and the
+/// portfolio rule.
+pub const SOLVERS: [SolverSpec; 5] = [
     SolverSpec { name: SERIAL, algo: Algo::Ecbs },
     SolverSpec { name: "dp-1", algo: Algo::DpEcbs { threads: 1, distribution: Rule::Random } },
     SolverSpec { name: "dp-random", algo: Algo::DpEcbs { threads: 2, distribution: Rule::Random } },
     SolverSpec { name: "dp-det", algo: Algo::DpEcbs { threads: 2, distribution: Rule::Deterministic } },
+    SolverSpec { name: "dp-portfolio", algo: Algo::DpEcbs { threads: 2, distribution: Rule::Portfolio } },
 ];
 
 #[derive(Debug, clap::Args)]
@@ -139,9 +141,10 @@ mod tests {
     #[test]
     fn solvers_of_issue_3() {
         let names: Vec<&str> = SOLVERS.iter().map(|s| s.name).collect();
-        assert_eq!(names, ["ecbs", "dp-1", "dp-random", "dp-det"]);
+        assert_eq!(names, ["ecbs", "dp-1", "dp-random", "dp-det", "dp-portfolio"]);
         assert_eq!(SOLVERS[1].algo, Algo::DpEcbs { threads: 1, distribution: Rule::Random });
         assert_eq!(SOLVERS[3].algo, Algo::DpEcbs { threads: 2, distribution: Rule::Deterministic });
+        assert_eq!(SOLVERS[4].algo, Algo::DpEcbs { threads: 2, distribution: Rule::Portfolio });
         assert_eq!(select_solvers(&[]).unwrap(), SOLVERS);
         let two = select_solvers(&["dp-det".into(), "ecbs".into()]).unwrap();
         assert_eq!(two.iter().map(|s| s.name).collect::<Vec<_>>(), ["ecbs", "dp-det"]);

@@ -105,13 +105,13 @@ enum AlgoName {
 pub enum Rule {
     /// Each child to a random thread (seed [`DISTRIBUTION_SEED`]).
     Random,
-    /// One child stays, the other goes to the next thread (the default, as in the
-    /// library and the CLI).
-    #[default]
+    /// One child stays, the other goes to the next thread.
     Deterministic,
     /// Thread 0 runs serial ECBS and sends copies of the other children to the helpers.
     Leader,
-    /// Each thread searches its own tree from a copy of the root, split in its own order.
+    /// Each thread searches its own tree from a copy of the root, split in its own order
+    /// (the default, as in the library and the CLI).
+    #[default]
     Portfolio,
 }
 
@@ -571,8 +571,8 @@ mod tests {
         }
         let w = <Wrap as clap::Parser>::try_parse_from(["x", "--algo", "dp-ecbs", "--threads", "2"]).unwrap();
         let Algo::DpEcbs { distribution, .. } = w.solver.resolve().unwrap() else { panic!("not dp-ecbs") };
-        assert_eq!(distribution, Rule::Deterministic);
-        assert_eq!(dp_ecbs::DpConfig::default().distribution, dp_ecbs::Distribution::Deterministic);
+        assert_eq!(distribution, Rule::Portfolio);
+        assert_eq!(dp_ecbs::DpConfig::default().distribution, dp_ecbs::Distribution::Portfolio);
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub struct DpConfig {
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Deterministic }
+        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Portfolio }
     }
 }
 

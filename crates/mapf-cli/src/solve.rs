@@ -62,8 +62,8 @@ pub struct SolveArgs {
     #[arg(long, value_name = "A", default_value_t = pb_ecbs::DEFAULT_ALPHA)]
     pub alpha: usize,
 
-    /// DP-ECBS: where the children of an expanded node go
-    #[arg(long, value_enum, default_value_t = DistributionArg::Deterministic)]
+    /// DP-ECBS: how the threads share the search (where the children of an expanded node go)
+    #[arg(long, value_enum, default_value_t = DistributionArg::Portfolio)]
     pub distribution: DistributionArg,
 
     /// Turn bypass off (on by default): always split on a conflict
