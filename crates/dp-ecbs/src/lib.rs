@@ -32,12 +32,14 @@ pub enum Distribution {
     /// the bound ends the run. (Not one of the paper's rules.)
     Leader,
     /// Every thread searches a tree of its own from a copy of thread 0's root and keeps
-    /// all its children: thread 0 splits on the earliest conflict as serial ECBS does,
-    /// thread `i > 0` on any of the node's conflicts, picked by a hash seeded with `i`
-    /// ([`PORTFOLIO_FIRST`]), so the trees part at the first split. Each tree's own lower bound certifies
-    /// its solutions (its frontier covers every solution), and whichever thread first
-    /// pops a conflict-free node within its bound ends the run. (Not one of the paper's
-    /// rules.)
+    /// all its children: thread 0 splits as the configuration says (serial ECBS: the
+    /// earliest conflict), thread `i > 0` on any of the node's conflicts, picked by a
+    /// hash seeded with `i` ([`PORTFOLIO_FIRST`]), so the trees usually part early. Each
+    /// tree's own lower bound certifies its solutions (its frontier covers every
+    /// solution), and whichever thread first pops a conflict-free node within its bound
+    /// ends the run. Thread 0's search is serial ECBS's; its pace is not when the threads
+    /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
+    /// (Not one of the paper's rules.)
     Portfolio,
 }
 
@@ -48,10 +50,17 @@ pub const PORTFOLIO_FIRST: usize = 0;
 
 impl Distribution {
     /// How thread `me` chooses the conflict it splits on under this rule, given the
-    /// configuration's own choice (thread 0 and every thread of the other rules).
+    /// configuration's own choice (thread 0's, and every thread's under the other rules).
+    /// A portfolio helper's seed is `me`, mixed with the configured seed if thread 0 is
+    /// seeded too, so no two threads build the same tree.
     pub fn choice(self, me: usize, configured: ConflictChoice) -> ConflictChoice {
-        match self {
-            Distribution::Portfolio if me > 0 => ConflictChoice::Seeded { seed: me as u64, first: PORTFOLIO_FIRST },
+        match (self, configured) {
+            (Distribution::Portfolio, ConflictChoice::Seeded { seed, first }) if me > 0 => {
+                ConflictChoice::Seeded { seed: seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15), first }
+            }
+            (Distribution::Portfolio, _) if me > 0 => {
+                ConflictChoice::Seeded { seed: me as u64, first: PORTFOLIO_FIRST }
+            }
             _ => configured,
         }
     }
@@ -62,7 +71,8 @@ impl Distribution {
 pub struct DpConfig {
     /// The serial parameters (w, bypass, low-level effort cap), used by every thread.
     pub ecbs: EcbsConfig,
-    /// Worker threads, `>= 1` (more than the cores is fine: idle threads block).
+    /// Worker threads, `>= 1` (more than the cores is fine: idle threads block, and under
+    /// the portfolio rule the trees share the cores).
     pub threads: usize,
     pub distribution: Distribution,
 }
@@ -155,5 +165,37 @@ impl Solver for DpEcbs {
         stats.status = Some(outcome.status());
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
         SolveReport { outcome, stats }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn portfolio_threads_split_in_orders_of_their_own() {
+        let rules = [Distribution::Random { seed: 1 }, Distribution::Deterministic, Distribution::Leader];
+        for configured in [ConflictChoice::Earliest, ConflictChoice::Busiest] {
+            for rule in rules {
+                assert!((0..4).all(|me| rule.choice(me, configured) == configured), "{rule:?}");
+            }
+            let p = Distribution::Portfolio;
+            assert_eq!(p.choice(0, configured), configured);
+            let helpers: Vec<_> = (1..8).map(|me| p.choice(me, configured)).collect();
+            for (i, c) in helpers.iter().enumerate() {
+                assert_eq!(*c, ConflictChoice::Seeded { seed: i as u64 + 1, first: PORTFOLIO_FIRST });
+            }
+        }
+        // a seeded thread 0: every helper's seed differs from it and from each other's
+        let zero = ConflictChoice::Seeded { seed: 1, first: 3 };
+        let mut seeds = vec![1];
+        for me in 1..8 {
+            let ConflictChoice::Seeded { seed, first } = Distribution::Portfolio.choice(me, zero) else {
+                panic!("helper {me} is not seeded")
+            };
+            assert_eq!(first, 3);
+            assert!(!seeds.contains(&seed), "helper {me} repeats seed {seed}");
+            seeds.push(seed);
+        }
     }
 }

@@ -104,6 +104,15 @@ pub fn work(
                 shared.finish(Finish::Solved(Box::new(node), lb));
                 break;
             }
+            if portfolio {
+                // Unreachable while the invariant holds (the smallest-lb node is within
+                // the thread's own bound), and no other thread raises that bound: drop
+                // it as serial ECBS does rather than wait for nothing.
+                debug_assert!(false, "a conflict-free node over its tree's own bound");
+                shared.sub_bytes(node.bytes());
+                shared.retire();
+                continue;
+            }
             // Not yet provably within the bound: keep it until the bound rises.
             open.push_node(node);
             let t = Instant::now();

@@ -82,6 +82,12 @@ fn parallel_runs_solve_and_stay_in_bound() {
                 let sent: u64 = r.stats.per_thread.iter().map(|t| t.sent).sum();
                 let received: u64 = r.stats.per_thread.iter().map(|t| t.received).sum();
                 assert!(received <= sent, "received {received} > sent {sent}");
+                if d == Distribution::Portfolio {
+                    // one root copy to each helper, and nothing else crosses
+                    assert_eq!(r.stats.per_thread[0].sent, threads as u64 - 1, "{}", inst.name);
+                    assert_eq!(sent, threads as u64 - 1, "{}", inst.name);
+                    assert!(r.stats.per_thread[1..].iter().all(|t| t.received <= 1), "{}", inst.name);
+                }
             }
         }
     }

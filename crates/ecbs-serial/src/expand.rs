@@ -311,7 +311,10 @@ mod tests {
                 let choice = ConflictChoice::Seeded { seed, first };
                 let c = choose(&n, choice).unwrap();
                 assert!(n.conflicts[..allowed].contains(&c), "{choice:?} chose {c:?}");
-                assert_eq!(choose(&n, choice), Some(c), "a seed repeats its choice");
+                // the same node built with its conflicts found in another order
+                let mut shuffled = cs.clone();
+                shuffled.rotate_left(1 + seed as usize % 3);
+                assert_eq!(choose(&node(shuffled, 6), choice), Some(c), "{choice:?} depends on the order found");
                 seen.insert(c);
             }
             assert_eq!(seen.len(), allowed, "64 seeds with first = {first} chose only {seen:?}");

@@ -142,6 +142,7 @@ impl PbEcbs {
         let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w));
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
+        ex.choice = c.ecbs.choice;
         let params = PhaseParams {
             threads,
             alpha: c.alpha,

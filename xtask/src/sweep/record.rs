@@ -68,7 +68,7 @@ pub struct Params {
     pub bypass: bool,
     /// Worker threads (1 for serial ECBS).
     pub threads: usize,
-    /// DP-ECBS's distribution rule: `random` or `deterministic`.
+    /// DP-ECBS's distribution rule: `portfolio`, `deterministic`, `random` or `leader`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distribution: Option<String>,
     /// PB-ECBS's alpha.

@@ -97,7 +97,7 @@ pub struct SolverSpec {
     pub bypass: bool,
     #[serde(default)]
     pub threads: Option<usize>,
-    /// DP-ECBS's rule: `deterministic` (default), `random` or `leader`.
+    /// DP-ECBS's rule: `portfolio` (default), `deterministic`, `random` or `leader`.
     #[serde(default)]
     pub distribution: Option<String>,
     /// PB-ECBS's alpha (default: the solver's).
