@@ -109,6 +109,14 @@ impl Shared {
         inbox.ready.notify_one();
     }
 
+    /// Delivers a copy of `node` to thread `to`: one more live node (the original stays
+    /// with the sender), counted before it can be retired.
+    pub fn send_copy(&self, to: usize, node: &HlNode) {
+        self.add_live(1);
+        self.add_bytes(node.bytes());
+        self.send(to, node.clone());
+    }
+
     /// Blocks thread `me` until its inbox has work, the run is over, or `timeout`.
     pub fn wait_for_work(&self, me: usize, timeout: Duration) {
         let inbox = &self.inboxes[me];

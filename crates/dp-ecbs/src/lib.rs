@@ -56,7 +56,7 @@ impl Distribution {
     pub fn choice(self, me: usize, configured: ConflictChoice) -> ConflictChoice {
         match (self, configured) {
             (Distribution::Portfolio, ConflictChoice::Seeded { seed, first }) if me > 0 => {
-                ConflictChoice::Seeded { seed: seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15), first }
+                ConflictChoice::Seeded { seed: thread_seed(seed, me), first }
             }
             (Distribution::Portfolio, _) if me > 0 => {
                 ConflictChoice::Seeded { seed: me as u64, first: PORTFOLIO_FIRST }
@@ -64,6 +64,11 @@ impl Distribution {
             _ => configured,
         }
     }
+}
+
+/// Thread `me`'s own seed from a run's `seed` (distinct for distinct threads).
+fn thread_seed(seed: u64, me: usize) -> u64 {
+    seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// Parameters of DP-ECBS.

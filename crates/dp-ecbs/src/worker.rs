@@ -3,8 +3,8 @@
 //! published bound, reads the global bound, pops from FOCAL and sends children away by
 //! the distribution rule.
 
-use crate::Distribution;
 use crate::bound::{Finish, Shared};
+use crate::{Distribution, thread_seed};
 use ecbs_serial::{Expander, Expansion, FocalQueue, HlNode, PushNode};
 use lowlevel::{Failure, threshold_of};
 use mapf_core::{Budget, ThreadStats};
@@ -37,9 +37,7 @@ pub fn work(
     let mut stats = ThreadStats::default();
     let mut open: FocalQueue<HlNode> = FocalQueue::new();
     let mut rng = match rule {
-        Distribution::Random { seed } => {
-            Some(ChaCha8Rng::seed_from_u64(seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
-        }
+        Distribution::Random { seed } => Some(ChaCha8Rng::seed_from_u64(thread_seed(seed, me))),
         Distribution::Deterministic | Distribution::Leader | Distribution::Portfolio => None,
     };
     let portfolio = rule == Distribution::Portfolio;
@@ -58,10 +56,8 @@ pub fn work(
                 shared.add_bytes(root.bytes());
                 if portfolio {
                     for to in 1..n {
-                        shared.add_live(1);
-                        shared.add_bytes(root.bytes());
                         stats.sent += 1;
-                        shared.send(to, root.clone());
+                        shared.send_copy(to, &root);
                     }
                     have_tree = true;
                 }
@@ -140,13 +136,10 @@ pub fn work(
                 let keep =
                     children.iter().enumerate().min_by_key(|(_, c)| (c.conflicts.len(), c.cost)).map_or(0, |(k, _)| k);
                 if rule == Distribution::Leader && me == 0 && n > 1 {
-                    // A copy is one more live node; the original stays here.
                     for (k, child) in children.iter().enumerate() {
                         if k != keep {
-                            shared.add_live(1);
-                            shared.add_bytes(child.bytes());
                             stats.sent += 1;
-                            shared.send(next_helper, child.clone());
+                            shared.send_copy(next_helper, child);
                             next_helper = next_helper % (n - 1) + 1;
                         }
                     }

@@ -1,6 +1,9 @@
-//! Solves one MovingAI instance with ECBS and prints the stats (a development aid).
+//! Solves one MovingAI instance with ECBS and prints the stats (a development aid):
+//! `solve MAP SCEN K [nobypass]`; `MAPF_LL_CAP=N` sets the low-level cap,
+//! `MAPF_CHOICE=earliest|busiest|seed:N:FIRST` the split rule, `MAPF_SECONDS` the time
+//! limit (60).
 #![allow(clippy::print_stdout)]
-use ecbs_serial::{Ecbs, EcbsConfig};
+use ecbs_serial::{ConflictChoice, Ecbs, EcbsConfig};
 use mapf_core::{Budget, Solver};
 use std::path::Path;
 use std::time::Duration;
@@ -10,14 +13,20 @@ fn main() {
     let inst =
         mapf_core::movingai::load_instance(Path::new(&args[1]), Path::new(&args[2]), args[3].parse().unwrap()).unwrap();
     let bypass = args.get(4).is_none_or(|s| s != "nobypass");
-    let cap = std::env::var("MAPF_LL_CAP").ok().map(|s| s.parse().unwrap());
-    let mut s = Ecbs::new(EcbsConfig {
-        w: 2.0,
-        bypass,
-        ll_effort_cap: cap.or(EcbsConfig::default().ll_effort_cap),
-        ..EcbsConfig::default()
-    });
-    let r = s.solve(&inst, &Budget::unlimited().with_time_limit(Duration::from_secs(60)));
+    let env = |name: &str| std::env::var(name).ok();
+    let cap = env("MAPF_LL_CAP").map(|s| s.parse().unwrap());
+    let choice = match env("MAPF_CHOICE").as_deref() {
+        None | Some("earliest") => ConflictChoice::Earliest,
+        Some("busiest") => ConflictChoice::Busiest,
+        Some(s) => {
+            let (seed, first) = s.strip_prefix("seed:").and_then(|r| r.split_once(':')).expect("seed:N:FIRST");
+            ConflictChoice::Seeded { seed: seed.parse().unwrap(), first: first.parse().unwrap() }
+        }
+    };
+    let secs = env("MAPF_SECONDS").map_or(60, |s| s.parse().unwrap());
+    let ll_effort_cap = cap.or(EcbsConfig::default().ll_effort_cap);
+    let mut s = Ecbs::new(EcbsConfig { w: 2.0, bypass, ll_effort_cap, choice });
+    let r = s.solve(&inst, &Budget::unlimited().with_time_limit(Duration::from_secs(secs)));
     if let Some(sol) = r.outcome.solution() {
         let v = mapf_core::validate::validate(&inst, sol);
         println!("violations: {}", v.len());

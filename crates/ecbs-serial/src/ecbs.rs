@@ -3,8 +3,8 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{ConflictChoice, Expander, Expansion, Problem};
-use crate::node::HlNode;
+use crate::expand::{Expander, Expansion, Problem};
+use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
 use lowlevel::{Failure, threshold_of};
 use mapf_core::{Budget, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop};

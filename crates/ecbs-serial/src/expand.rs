@@ -7,7 +7,7 @@
 //! so the parallel solvers run one per thread over shared [`Problem`] data.
 
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
-use crate::node::{ConstraintLink, HlNode, SharedPath};
+use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use lowlevel::{Cat, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of};
 use mapf_core::{Budget, Cell, Instance, Stop};
 use std::sync::Arc;
@@ -79,21 +79,6 @@ pub struct Expander {
     pub choice: ConflictChoice,
 }
 
-/// Which of a node's conflicts an expansion splits on.
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
-pub enum ConflictChoice {
-    /// The earliest (ties by agents): serial ECBS's rule.
-    #[default]
-    Earliest,
-    /// One of the node's `first` earliest conflicts (all of them when `first` is 0),
-    /// picked by a hash of the seed and the node, so one seed always makes the same
-    /// choice on the same node.
-    Seeded { seed: u64, first: usize },
-    /// The conflict whose two agents have the most conflicts between them in the node
-    /// (ties: the earliest).
-    Busiest,
-}
-
 impl Expander {
     /// Approximate bytes of this expander's own scratch space: its conflict-avoidance
     /// table and its low-level search. The memory budget counts them with the distance
@@ -107,46 +92,6 @@ impl Expander {
     pub fn held_bytes(&self) -> u64 {
         self.problem.fixed_bytes() + self.scratch_bytes()
     }
-}
-
-/// The conflict `node` is split on under `choice`.
-fn choose(node: &HlNode, choice: ConflictChoice) -> Option<Conflict> {
-    match choice {
-        ConflictChoice::Earliest => node.choose_conflict().copied(),
-        ConflictChoice::Seeded { seed, first } => {
-            let all = node.conflicts.len();
-            let n = if first == 0 { all } else { first.min(all) } as u64;
-            if n == 0 {
-                return None;
-            }
-            let mut h = seed ^ node.cost.rotate_left(17) ^ node.lb.rotate_left(37) ^ (node.depth as u64) << 48;
-            for c in node.conflicts.iter().take(4) {
-                h = h.rotate_left(5) ^ ((c.t as u64) << 32 | (c.a as u64) << 16 | c.b as u64);
-            }
-            let k = mix(h) % n;
-            // conflicts are kept sorted (earliest first), so the pick does not depend on
-            // how the node came about
-            node.conflicts.get(k as usize).copied()
-        }
-        ConflictChoice::Busiest => {
-            let mut per_agent = vec![0u32; node.paths.len()];
-            for c in &node.conflicts {
-                per_agent[c.a as usize] += 1;
-                per_agent[c.b as usize] += 1;
-            }
-            let busy = |c: &Conflict| per_agent[c.a as usize] + per_agent[c.b as usize];
-            node.conflicts.iter().max_by_key(|c| (busy(c), std::cmp::Reverse(**c))).copied()
-        }
-    }
-}
-
-/// A 64-bit finalizer (an avalanche of every input bit).
-fn mix(mut x: u64) -> u64 {
-    x ^= x >> 33;
-    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    x ^= x >> 33;
-    x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
-    x ^ (x >> 33)
 }
 
 fn same_path(a: &SharedPath, b: &SharedPath) -> bool {
@@ -223,7 +168,7 @@ impl Expander {
     /// If `node` has no conflict.
     pub fn expand(&mut self, mut node: HlNode, lb_min: u64, budget: &Budget) -> Result<Expansion, Stop> {
         self.counters.expanded += 1;
-        let conflict: Conflict = choose(&node, self.choice).expect("expand needs a conflict");
+        let conflict: Conflict = node.choose_conflict(self.choice).expect("expand needs a conflict");
         let threshold = threshold_of(self.problem.w, lb_min);
         let mut children = Vec::with_capacity(2);
         for (agent, constraint) in conflict.branches() {
@@ -278,50 +223,5 @@ impl Expander {
             });
         }
         Ok(Expansion::Children(children))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::conflict::ConflictKind;
-
-    fn node(conflicts: Vec<Conflict>, agents: usize) -> HlNode {
-        let paths: Vec<SharedPath> = (0..agents).map(|a| vec![Cell(a as u32)].into()).collect();
-        let mut n = HlNode::root(paths, vec![0; agents], conflicts);
-        n.conflicts.sort_unstable();
-        n
-    }
-
-    fn vertex(t: u32, a: u32, b: u32) -> Conflict {
-        Conflict { t, a, b, kind: ConflictKind::Vertex { cell: Cell(0) } }
-    }
-
-    #[test]
-    fn each_rule_picks_one_of_the_nodes_conflicts() {
-        // agent 3 is in three conflicts, all later than the earliest (0-1 at t = 1)
-        let cs = vec![vertex(5, 3, 4), vertex(1, 0, 1), vertex(7, 2, 3), vertex(9, 3, 5)];
-        let n = node(cs.clone(), 6);
-        assert_eq!(choose(&n, ConflictChoice::Earliest), Some(vertex(1, 0, 1)));
-        // 3-4 and 2-3 and 3-5 all count 3 + 1; the earliest of them wins the tie
-        assert_eq!(choose(&n, ConflictChoice::Busiest), Some(vertex(5, 3, 4)));
-        for (first, allowed) in [(0, 4), (2, 2), (9, 4)] {
-            let mut seen = std::collections::BTreeSet::new();
-            for seed in 0..64 {
-                let choice = ConflictChoice::Seeded { seed, first };
-                let c = choose(&n, choice).unwrap();
-                assert!(n.conflicts[..allowed].contains(&c), "{choice:?} chose {c:?}");
-                // the same node built with its conflicts found in another order
-                let mut shuffled = cs.clone();
-                shuffled.rotate_left(1 + seed as usize % 3);
-                assert_eq!(choose(&node(shuffled, 6), choice), Some(c), "{choice:?} depends on the order found");
-                seen.insert(c);
-            }
-            assert_eq!(seen.len(), allowed, "64 seeds with first = {first} chose only {seen:?}");
-        }
-        for choice in [ConflictChoice::Earliest, ConflictChoice::Busiest, ConflictChoice::Seeded { seed: 1, first: 0 }]
-        {
-            assert_eq!(choose(&node(Vec::new(), 2), choice), None);
-        }
     }
 }

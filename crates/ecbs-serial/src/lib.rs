@@ -11,6 +11,6 @@ pub mod reference;
 
 pub use conflict::{Conflict, ConflictKind};
 pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
-pub use expand::{ConflictChoice, Expander, Expansion, Problem};
-pub use node::{ConstraintLink, HlNode, SharedPath};
+pub use expand::{Expander, Expansion, Problem};
+pub use node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 pub use queue::FocalQueue;

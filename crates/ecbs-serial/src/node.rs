@@ -6,6 +6,7 @@
 use crate::conflict::Conflict;
 use lowlevel::Constraint;
 use mapf_core::Cell;
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::sync::Arc;
 
 /// A path shared between nodes.
@@ -77,9 +78,93 @@ impl HlNode {
             + 32) as u64
     }
 
-    /// The conflict to split on: the earliest (ties by agents), so choices are
-    /// deterministic.
-    pub fn choose_conflict(&self) -> Option<&Conflict> {
-        self.conflicts.iter().min()
+    /// The conflict to split on under `choice`; every rule is a function of the node
+    /// alone, so choices are deterministic.
+    pub fn choose_conflict(&self, choice: ConflictChoice) -> Option<Conflict> {
+        match choice {
+            ConflictChoice::Earliest => self.conflicts.iter().min().copied(),
+            ConflictChoice::Seeded { seed, first } => {
+                let all = self.conflicts.len();
+                let n = if first == 0 { all } else { first.min(all) };
+                if n == 0 {
+                    return None;
+                }
+                // `conflicts` is kept sorted (earliest first), so neither the hash nor
+                // the pick depends on the order the conflicts were found in
+                let mut h = DefaultHasher::new();
+                (seed, self.cost, self.lb, self.depth, &self.conflicts[..all.min(4)]).hash(&mut h);
+                self.conflicts.get((h.finish() % n as u64) as usize).copied()
+            }
+            ConflictChoice::Busiest => {
+                let mut per_agent = vec![0u32; self.paths.len()];
+                for c in &self.conflicts {
+                    per_agent[c.a as usize] += 1;
+                    per_agent[c.b as usize] += 1;
+                }
+                let busy = |c: &Conflict| per_agent[c.a as usize] + per_agent[c.b as usize];
+                self.conflicts.iter().max_by_key(|c| (busy(c), std::cmp::Reverse(**c))).copied()
+            }
+        }
+    }
+}
+
+/// Which of a node's conflicts an expansion splits on.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub enum ConflictChoice {
+    /// The earliest (ties by agents): serial ECBS's rule.
+    #[default]
+    Earliest,
+    /// One of the node's `first` earliest conflicts (all of them when `first` is 0),
+    /// picked by a hash of the seed and the node (std's `DefaultHasher`), so one seed
+    /// always makes the same choice on the same node with one toolchain.
+    Seeded { seed: u64, first: usize },
+    /// The conflict whose two agents have the most conflicts between them in the node
+    /// (ties: the earliest).
+    Busiest,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conflict::ConflictKind;
+    use mapf_core::Cell;
+
+    fn node(conflicts: Vec<Conflict>, agents: usize) -> HlNode {
+        let paths: Vec<SharedPath> = (0..agents).map(|a| vec![Cell(a as u32)].into()).collect();
+        let mut n = HlNode::root(paths, vec![0; agents], conflicts);
+        n.conflicts.sort_unstable();
+        n
+    }
+
+    fn vertex(t: u32, a: u32, b: u32) -> Conflict {
+        Conflict { t, a, b, kind: ConflictKind::Vertex { cell: Cell(0) } }
+    }
+
+    #[test]
+    fn each_rule_picks_one_of_the_nodes_conflicts() {
+        // agent 3 is in three conflicts, all later than the earliest (0-1 at t = 1)
+        let cs = vec![vertex(5, 3, 4), vertex(1, 0, 1), vertex(7, 2, 3), vertex(9, 3, 5)];
+        let n = node(cs.clone(), 6);
+        assert_eq!(n.choose_conflict(ConflictChoice::Earliest), Some(vertex(1, 0, 1)));
+        // 3-4 and 2-3 and 3-5 all count 3 + 1; the earliest of them wins the tie
+        assert_eq!(n.choose_conflict(ConflictChoice::Busiest), Some(vertex(5, 3, 4)));
+        for (first, allowed) in [(0, 4), (2, 2), (9, 4)] {
+            let mut seen = std::collections::BTreeSet::new();
+            for seed in 0..64 {
+                let choice = ConflictChoice::Seeded { seed, first };
+                let c = n.choose_conflict(choice).unwrap();
+                assert!(n.conflicts[..allowed].contains(&c), "{choice:?} chose {c:?}");
+                // the same node built with its conflicts found in another order
+                let mut shuffled = cs.clone();
+                shuffled.rotate_left(1 + seed as usize % 3);
+                assert_eq!(node(shuffled, 6).choose_conflict(choice), Some(c), "{choice:?} depends on the order found");
+                seen.insert(c);
+            }
+            assert_eq!(seen.len(), allowed, "64 seeds with first = {first} chose only {seen:?}");
+        }
+        for choice in [ConflictChoice::Earliest, ConflictChoice::Busiest, ConflictChoice::Seeded { seed: 1, first: 0 }]
+        {
+            assert_eq!(node(Vec::new(), 2).choose_conflict(choice), None);
+        }
     }
 }
