@@ -45,7 +45,8 @@ pub enum Distribution {
 
 /// A portfolio helper splits on one of the node's this many earliest conflicts (0: any
 /// of them). On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the
-/// portfolio solved 7 of 10 with 0 and 6 with 4; serial ECBS solves 3 in 60 s.
+/// portfolio solved 7 of 10 with 0 and 6 with 4 (the seeded hash of edaf5c4); serial
+/// ECBS solves 3 in 60 s.
 pub const PORTFOLIO_FIRST: usize = 0;
 
 impl Distribution {
