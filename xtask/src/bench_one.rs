@@ -267,7 +267,13 @@ impl RunConfig {
         if self.improve_s <= 0.0 {
             return search;
         }
-        let config = ImproveConfig { time: Duration::from_secs_f64(self.improve_s), ..ImproveConfig::default() };
+        // As in `mapf solve`: the improvement runs on the search's threads.
+        let threads = match self.algo {
+            Algo::Ecbs => 1,
+            Algo::DpEcbs { threads, .. } | Algo::PbEcbs { threads, .. } => threads,
+        };
+        let config =
+            ImproveConfig { time: Duration::from_secs_f64(self.improve_s), threads, ..ImproveConfig::default() };
         Box::new(Improving { inner: search, config })
     }
 

@@ -490,50 +490,67 @@ struct ImproveTally {
 }
 
 /// `lowlevel::Improving` around ECBS with w = 2 (a fixed number of replanning attempts,
-/// no clock): on tiny grids against the exact solver and on the larger grids, every
-/// improved plan is valid, never costs more than ECBS's own, keeps `SOC <= w * LB` with
-/// ECBS's LB, costs at least OPT, and two runs agree.
+/// no clock), on one thread and on three (groups replanned in parallel rounds): on tiny
+/// grids against the exact solver and on the larger grids, every improved plan is
+/// valid, never costs more than ECBS's own, keeps `SOC <= w * LB` with ECBS's LB, costs
+/// at least OPT, and two runs agree.
 #[test]
 fn improving_keeps_plans_valid_bounded_and_never_worse() {
     use lowlevel::{ImproveConfig, Improving};
     let config =
         EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP), ..EcbsConfig::default() };
-    let improving = || Improving {
+    let improving = |threads: usize| Improving {
         inner: Ecbs::new(config.clone()),
-        config: ImproveConfig { time: std::time::Duration::ZERO, max_tries: Some(200), ..ImproveConfig::default() },
+        config: ImproveConfig {
+            time: std::time::Duration::ZERO,
+            max_tries: Some(200),
+            threads,
+            ..ImproveConfig::default()
+        },
     };
     let tally = RefCell::new(ImproveTally::default());
     let check = |case: Case, exact: bool| -> Result<(), TestCaseError> {
         let inst = case.instance();
         let budget = Budget::unlimited().with_expansions(CAP);
         let plain = Ecbs::new(config.clone()).solve(&inst, &budget);
-        let first = improving().solve(&inst, &budget);
-        let second = improving().solve(&inst, &budget);
-        if first.outcome.solution() != second.outcome.solution() {
-            return fail("two improved runs differ".into());
-        }
-        let (Some(before), Some(_)) = (plain.stats.soc, check_solved(&inst, &config, &first)?) else {
-            if first.outcome.solution().is_some() || first.stats.status != plain.stats.status {
-                return fail(format!("ECBS ended {:?}, the improved run {:?}", plain.stats.status, first.stats.status));
+        let opt = exact.then(|| ExactSolver.solve(&inst, &Budget::unlimited()).stats.soc).flatten();
+        for threads in [1, 3] {
+            let first = improving(threads).solve(&inst, &budget);
+            let second = improving(threads).solve(&inst, &budget);
+            if first.outcome.solution() != second.outcome.solution() {
+                return fail(format!("two improved runs on {threads} threads differ"));
             }
-            return Ok(());
-        };
-        let soc = first.stats.soc.expect("checked above");
-        if soc > before || first.stats.lb != plain.stats.lb {
-            return fail(format!("SOC {before} -> {soc}, LB {:?} -> {:?}", plain.stats.lb, first.stats.lb));
-        }
-        let figures = first.stats.improve.as_ref().expect("an improved run reports what it did");
-        if figures.soc_before != before || figures.tried > 200 {
-            return fail(format!("figures {figures:?} after ECBS's SOC {before}"));
-        }
-        let mut t = tally.borrow_mut();
-        t.solved += 1;
-        t.lowered += u64::from(soc < before);
-        if exact && let Some(opt) = ExactSolver.solve(&inst, &Budget::unlimited()).stats.soc {
-            if soc < opt {
-                return fail(format!("SOC {soc} below OPT {opt}"));
+            let (Some(before), Some(_)) = (plain.stats.soc, check_solved(&inst, &config, &first)?) else {
+                if first.outcome.solution().is_some() || first.stats.status != plain.stats.status {
+                    return fail(format!(
+                        "ECBS ended {:?}, the improved run {:?}",
+                        plain.stats.status, first.stats.status
+                    ));
+                }
+                return Ok(());
+            };
+            let soc = first.stats.soc.expect("checked above");
+            if soc > before || first.stats.lb != plain.stats.lb {
+                return fail(format!(
+                    "{threads} threads: SOC {before} -> {soc}, LB {:?} -> {:?}",
+                    plain.stats.lb, first.stats.lb
+                ));
             }
-            t.to_opt += u64::from(soc == opt && before > opt);
+            let figures = first.stats.improve.as_ref().expect("an improved run reports what it did");
+            if figures.soc_before != before || figures.tried > 200 {
+                return fail(format!("figures {figures:?} after ECBS's SOC {before}"));
+            }
+            if let Some(opt) = opt
+                && soc < opt
+            {
+                return fail(format!("{threads} threads: SOC {soc} below OPT {opt}"));
+            }
+            if threads == 1 {
+                let mut t = tally.borrow_mut();
+                t.solved += 1;
+                t.lowered += u64::from(soc < before);
+                t.to_opt += u64::from(opt.is_some_and(|opt| soc == opt && before > opt));
+            }
         }
         Ok(())
     };

@@ -18,6 +18,8 @@ use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
+use rayon::prelude::*;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// Expansions one replanning search may spend.
@@ -44,7 +46,15 @@ pub struct Limits {
 
 impl Limits {
     fn reached(&self, tries: u64) -> bool {
-        self.max_tries.is_some_and(|m| tries >= m) || self.budget.check_time().is_err()
+        self.room(tries) == 0
+    }
+
+    /// How many more attempts may start after `tries` (none once the time is up).
+    fn room(&self, tries: u64) -> usize {
+        if self.budget.check_time().is_err() {
+            return 0;
+        }
+        self.max_tries.map_or(usize::MAX, |m| m.saturating_sub(tries).min(usize::MAX as u64) as usize)
     }
 }
 
@@ -61,10 +71,35 @@ fn cost(path: &[Cell]) -> u64 {
     (path.len() - 1) as u64
 }
 
+/// How [`improve`] replans.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Replanning {
+    /// The most agents replanned together (at least 1).
+    pub group: usize,
+    /// Groups replanned at once, one per thread (at least 1; see [`Round`]).
+    pub threads: usize,
+    pub seed: u64,
+}
+
 /// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
-/// place. `group` is the most agents replanned together (at least 1).
-/// Returns what it did; `soc_before` is the plan's SOC as given.
-pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64, limits: &Limits) -> ImproveFigures {
+/// place. Returns what it did; `soc_before` is the plan's SOC as given.
+///
+/// The result depends on `how` and the limits, not on how the threads are scheduled:
+/// with a limit on attempts, runs repeat exactly.
+pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
+    let threads = how.threads.max(1);
+    if threads > 1
+        && let Ok(pool) =
+            rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("improve-{i}")).build()
+    {
+        return pool.install(|| improve_with(s, paths, Replanning { threads, ..how }, limits));
+    }
+    // One thread (or the OS refused more): the same rounds, one group each.
+    improve_with(s, paths, Replanning { threads: 1, ..how }, limits)
+}
+
+fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
+    let Replanning { group, threads, seed } = how;
     let n = paths.len();
     // Room for paths up to twice the longest one in the dense part.
     let longest = paths.iter().map(|p| p.len()).max().unwrap_or(0);
@@ -73,62 +108,92 @@ pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], group: usize, seed: u64,
         table.insert(a as u32, p);
     }
     let mut report = ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() };
-    let mut search = ShortestSafe::new();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
+    let mut round = Round::new(table, threads);
+    let per_round = round.size();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let delayed = |paths: &[Vec<Cell>]| -> Vec<usize> { (0..n).filter(|&a| cost(&paths[a]) > lb[a]).collect() };
 
     let mut order = delayed(paths);
     order.sort_by_key(|&a| (std::cmp::Reverse(cost(&paths[a]) - lb[a]), a));
-    for &a in &order {
-        if limits.reached(report.tried) {
+    for chunk in order.chunks(per_round) {
+        let room = limits.room(report.tried);
+        if room == 0 {
             break;
         }
-        report.tried += 1;
-        report.kept += replan(s, paths, &[a], &lb, &mut table, &mut search) as u64;
+        round.groups.clear();
+        round.groups.extend(chunk.iter().take(room).map(|&a| vec![a]));
+        report.tried += round.groups.len() as u64;
+        for fate in round.run(s, paths, &lb) {
+            tally(&mut report, fate);
+        }
     }
-    let mut members = Vec::with_capacity(group.max(1));
     // Groups tried since one was last kept: past `stale_after` the plan is taken as
     // settled and the improvement ends before its limits.
     let (mut stale, stale_after) = (0u64, STALE_TRIES_PER_AGENT * n as u64 + 1000);
+    let mut taken: Vec<usize> = Vec::with_capacity(per_round * group);
     'groups: while group > 1 && stale < stale_after {
         let candidates = delayed(paths);
         if candidates.is_empty() {
             break;
         }
         // A batch of groups between two looks at who is delayed.
-        for _ in 0..64 {
-            if limits.reached(report.tried) {
+        let mut batch = 0;
+        while batch < 64 {
+            let room = limits.room(report.tried).min(per_round);
+            if room == 0 {
                 break 'groups;
             }
-            let a = candidates[below(&mut rng, candidates.len())];
-            members.clear();
-            members.push(a);
-            blockers(s, a, &table, &mut rng, group, &mut members);
-            for i in (1..members.len()).rev() {
-                members.swap(i, below(&mut rng, i + 1));
+            // Groups of one round share no agent.
+            round.groups.clear();
+            taken.clear();
+            for _ in 0..room {
+                let a = candidates[below(&mut rng, candidates.len())];
+                if taken.contains(&a) {
+                    continue;
+                }
+                let mut members = vec![a];
+                let table = round.table();
+                // The agent first, then those who pass its goal after it could be there.
+                let first = if below(&mut rng, 2) == 0 && passers(s, a, table, group, &taken, &mut members) {
+                    1
+                } else {
+                    members.truncate(1);
+                    blockers(s, a, table, &mut rng, group, &taken, &mut members);
+                    0
+                };
+                for i in (first + 1..members.len()).rev() {
+                    members.swap(i, first + below(&mut rng, i + 1 - first));
+                }
+                taken.extend_from_slice(&members);
+                round.groups.push(members);
             }
-            report.tried += 1;
-            if replan(s, paths, &members, &lb, &mut table, &mut search) {
-                report.kept += 1;
-                stale = 0;
-            } else {
-                stale += 1;
+            batch += room;
+            report.tried += round.groups.len() as u64;
+            for fate in round.run(s, paths, &lb) {
+                tally(&mut report, fate);
+                if fate == Fate::Kept {
+                    stale = 0;
+                } else {
+                    stale += 1;
+                }
             }
         }
     }
-    report.expanded = search.expanded;
+    report.expanded = round.workers.iter_mut().map(|w| w.get_mut().unwrap().search.expanded).sum();
     report
 }
 
 /// Adds to `members` (up to `size`) the agents found on one of `a`'s shortest paths
-/// from its start (a random one), at the times `a` would be there or one step later.
+/// from its start (a random one), at the times `a` would be there or one step later,
+/// leaving out those in `taken`.
 fn blockers(
     s: Setting<'_>,
     a: usize,
     table: &Reservations,
     rng: &mut ChaCha8Rng,
     size: usize,
+    taken: &[usize],
     members: &mut Vec<usize>,
 ) {
     let (goal, dist) = (s.goals[a], &s.dist[a]);
@@ -139,6 +204,7 @@ fn blockers(
             if let Some(x) = table.occupant(c, t + dt)
                 && members.len() < size
                 && !members.contains(&(x as usize))
+                && !taken.contains(&(x as usize))
             {
                 members.push(x as usize);
             }
@@ -154,17 +220,191 @@ fn blockers(
     }
 }
 
-/// Replans `members` in order against everyone else, keeps the new paths if their costs
-/// sum to less than the old ones' and restores the old ones otherwise. Returns whether
-/// it kept the new ones.
+/// Adds to `members` (up to `size`) the agents other than `a` that stand on `a`'s goal
+/// at or after the time `a` could first be there, the latest first, leaving out those
+/// in `taken`.
+/// Returns whether it found any.
+fn passers(
+    s: Setting<'_>,
+    a: usize,
+    table: &Reservations,
+    size: usize,
+    taken: &[usize],
+    members: &mut Vec<usize>,
+) -> bool {
+    let goal = s.goals[a];
+    let Some(last) = table.last_pass(goal) else { return false };
+    // The latest first: only with those out of the way can `a` arrive any earlier.
+    for t in (s.dist[a].get(s.starts[a])..=last).rev() {
+        if members.len() >= size {
+            break;
+        }
+        if let Some(x) = table.occupant(goal, t).map(|x| x as usize)
+            && !members.contains(&x)
+            && !taken.contains(&x)
+        {
+            members.push(x);
+        }
+    }
+    members.len() > 1
+}
+
+/// One thread's scratch: its own copy of the plan's reservation table and a search.
+struct Worker {
+    table: Reservations,
+    search: ShortestSafe,
+}
+
+/// Groups replanned at once, in the manner of PB-ECBS's parallel bypass: the round's
+/// groups are replanned in parallel, each against a copy of the table as it was when
+/// the round began (one copy per thread, given back as it was after each group), and
+/// then committed one after another, in order. A group's new paths avoid everyone's old
+/// paths but not the new paths of the groups before it in the round, so each is checked
+/// against the table as the earlier commits left it ([`Reservations::admits`]); a group
+/// whose check fails keeps its old paths (which the earlier groups planned around).
+/// Every copy then takes the same commits, so all are equal again when the next round
+/// begins, and what a round keeps does not depend on which thread planned which group.
+struct Round {
+    workers: Vec<Mutex<Worker>>,
+    /// The groups of the next round, pairwise disjoint, at most [`Round::size`].
+    groups: Vec<Vec<usize>>,
+}
+
+/// What became of one replanning attempt.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Fate {
+    Kept,
+    /// No cheaper paths found (within the searches' limits).
+    NotCheaper,
+    /// Cheaper, but colliding with a group committed before it in the same round.
+    Clashed,
+}
+
+fn tally(report: &mut ImproveFigures, fate: Fate) {
+    match fate {
+        Fate::Kept => report.kept += 1,
+        Fate::Clashed => report.clashed += 1,
+        Fate::NotCheaper => {}
+    }
+}
+
+/// Groups per thread in a round with more than one thread: enough that one slow group
+/// does not leave the other threads idle for long.
+const GROUPS_PER_THREAD: usize = 4;
+
+impl Round {
+    fn new(table: Reservations, threads: usize) -> Round {
+        let mut workers = Vec::with_capacity(threads);
+        for _ in 1..threads {
+            workers.push(Mutex::new(Worker { table: table.clone(), search: ShortestSafe::new() }));
+        }
+        workers.push(Mutex::new(Worker { table, search: ShortestSafe::new() }));
+        Round { workers, groups: Vec::new() }
+    }
+
+    /// The most groups in one round: one on one thread (each group then sees the
+    /// commits of all before it, as a plain serial loop would).
+    fn size(&self) -> usize {
+        match self.workers.len() {
+            1 => 1,
+            n => n * GROUPS_PER_THREAD,
+        }
+    }
+
+    /// The plan's table as it is between rounds.
+    fn table(&mut self) -> &Reservations {
+        &self.workers[0].get_mut().unwrap().table
+    }
+
+    /// Replans the groups, commits those that came out cheaper and still fit, and tells
+    /// what became of each.
+    fn run(&mut self, s: Setting<'_>, paths: &mut [Vec<Cell>], lb: &[u64]) -> Vec<Fate> {
+        let Round { workers, groups } = self;
+        let fresh: Vec<Option<Vec<Vec<Cell>>>> = if workers.len() == 1 {
+            let w = workers[0].get_mut().unwrap();
+            groups.iter().map(|g| replan(s, paths, g, lb, w)).collect()
+        } else {
+            let n = workers.len();
+            let shared: &[Vec<Cell>] = paths;
+            groups
+                .par_iter()
+                .with_max_len(1)
+                .map(|g| {
+                    // Each pool thread has its own copy; the lock is never contended.
+                    let mut w = workers[rayon::current_thread_index().unwrap_or(0) % n].lock().unwrap();
+                    replan(s, shared, g, lb, &mut w)
+                })
+                .collect()
+        };
+        let mut kept = Vec::with_capacity(groups.len());
+        for (members, fresh) in groups.iter().zip(fresh) {
+            let Some(fresh) = fresh else {
+                kept.push(Fate::NotCheaper);
+                continue;
+            };
+            let ok = commit(&mut workers[0].get_mut().unwrap().table, paths, members, &fresh);
+            if ok {
+                for w in &mut workers[1..] {
+                    swap_in(&mut w.get_mut().unwrap().table, paths, members, &fresh);
+                }
+                for (&a, p) in members.iter().zip(fresh) {
+                    paths[a] = p;
+                }
+            }
+            kept.push(if ok { Fate::Kept } else { Fate::Clashed });
+        }
+        kept
+    }
+}
+
+/// Replaces `members`' paths in `table` by `fresh` if each fits there; otherwise leaves
+/// the table as it was. Returns whether it replaced them.
+fn commit(table: &mut Reservations, paths: &[Vec<Cell>], members: &[usize], fresh: &[Vec<Cell>]) -> bool {
+    for &a in members {
+        table.remove(a as u32, &paths[a]);
+    }
+    // The members were planned around each other: each needs checking only against
+    // the table and those before it.
+    let mut fits = 0;
+    for (&a, p) in members.iter().zip(fresh) {
+        if !table.admits(p) {
+            break;
+        }
+        table.insert(a as u32, p);
+        fits += 1;
+    }
+    if fits == members.len() {
+        return true;
+    }
+    for (&a, p) in members.iter().zip(fresh).take(fits) {
+        table.remove(a as u32, p);
+    }
+    for &a in members {
+        table.insert(a as u32, &paths[a]);
+    }
+    false
+}
+
+/// Replaces `members`' paths in `table` by `fresh`, known to fit.
+fn swap_in(table: &mut Reservations, paths: &[Vec<Cell>], members: &[usize], fresh: &[Vec<Cell>]) {
+    for &a in members {
+        table.remove(a as u32, &paths[a]);
+    }
+    for (&a, p) in members.iter().zip(fresh) {
+        table.insert(a as u32, p);
+    }
+}
+
+/// Replans `members` in order against everyone else in the worker's table. Returns the
+/// new paths if their costs sum to less than the old ones'. The table is left as it was.
 fn replan(
     s: Setting<'_>,
-    paths: &mut [Vec<Cell>],
+    paths: &[Vec<Cell>],
     members: &[usize],
     lb: &[u64],
-    table: &mut Reservations,
-    search: &mut ShortestSafe,
-) -> bool {
+    worker: &mut Worker,
+) -> Option<Vec<Vec<Cell>>> {
+    let Worker { table, search } = worker;
     let old_sum: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
     for &a in members {
         table.remove(a as u32, &paths[a]);
@@ -192,26 +432,20 @@ fn replan(
             }
         }
     }
-    if ok {
-        for (&a, p) in members.iter().zip(fresh) {
-            paths[a] = p;
-        }
-        return true;
-    }
     for (&a, p) in members.iter().zip(&fresh) {
         table.remove(a as u32, p);
     }
     for &a in members {
         table.insert(a as u32, &paths[a]);
     }
-    false
+    ok.then_some(fresh)
 }
 
 /// An estimate of the bytes [`improve`] and the distance tables it needs hold on
-/// `instance` from `solution`: the tables, the reservation table (its dense part, the
-/// hashed states past it, and the occupancy bits for paths up to twice the longest),
-/// and one search's visited stamps, nodes and buckets.
-pub fn estimated_bytes(instance: &Instance, solution: &Solution) -> u64 {
+/// `instance` from `solution` with `threads` threads: the tables, and per thread the
+/// reservation table (its dense part, the hashed states past it, and the occupancy bits
+/// for paths up to twice the longest) and one search's visited stamps, nodes and buckets.
+pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize) -> u64 {
     let cells = instance.grid.num_cells() as u64;
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
     let states: u64 = solution.paths.iter().map(|p| p.len() as u64).sum();
@@ -222,7 +456,7 @@ pub fn estimated_bytes(instance: &Instance, solution: &Solution) -> u64 {
     // A search's time limit is at most the plan's horizon plus the cells.
     let stamps = 4 * (DENSE_STATES as u64).min((window + cells) * cells);
     let search = stamps + 5 * SEARCH_EXPANSIONS * 12 + 24 * (window + cells);
-    tables + reservations + search
+    tables + threads.max(1) as u64 * (reservations + search)
 }
 
 /// Distance tables for `goals`, built in parallel a chunk at a time; `None` if the
@@ -250,12 +484,22 @@ pub struct ImproveConfig {
     pub max_tries: Option<u64>,
     /// The most agents replanned together.
     pub group: usize,
+    /// Groups replanned at once, one per thread (at least 1). The result depends on
+    /// it but not on the threads' timing.
+    pub threads: usize,
     pub seed: u64,
+}
+
+impl ImproveConfig {
+    /// Its group size, thread count and seed.
+    pub fn replanning(&self) -> Replanning {
+        Replanning { group: self.group, threads: self.threads, seed: self.seed }
+    }
 }
 
 impl Default for ImproveConfig {
     fn default() -> Self {
-        ImproveConfig { time: Duration::from_secs(1), max_tries: None, group: DEFAULT_GROUP, seed: 0 }
+        ImproveConfig { time: Duration::from_secs(1), max_tries: None, group: DEFAULT_GROUP, threads: 1, seed: 0 }
     }
 }
 
@@ -285,7 +529,7 @@ impl<S: Solver> Solver for Improving<S> {
         }
         // The search is over and its memory given back; the improvement needs distance
         // tables again and its own tables, which must fit the same budget.
-        if budget.max_memory_bytes.is_some_and(|cap| estimated_bytes(instance, solution) > cap) {
+        if budget.max_memory_bytes.is_some_and(|cap| estimated_bytes(instance, solution, self.config.threads) > cap) {
             return report;
         }
         let t = Instant::now();
@@ -306,7 +550,7 @@ impl<S: Solver> Solver for Improving<S> {
             Some(dist) => {
                 let setting =
                     Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
-                improve(setting, &mut paths, self.config.group, self.config.seed, &limits)
+                improve(setting, &mut paths, self.config.replanning(), &limits)
             }
             None => ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() },
         };
@@ -390,6 +634,110 @@ mod tests {
         // a memory cap its tables would not fit under: skipped
         let r = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited().with_memory(1 << 20));
         assert!(r.stats.improve.is_none() && r.stats.soc == Some(9));
-        assert!(estimated_bytes(&inst, &sol) > 1 << 20);
+        assert!(estimated_bytes(&inst, &sol, 1) > 1 << 20);
+        assert!(estimated_bytes(&inst, &sol, 2) > estimated_bytes(&inst, &sol, 1));
+    }
+
+    /// A valid plan on a random `side` x `side` map: agents planned one after another
+    /// with [`ShortestSafe`] (those that find no path within a generous limit are left
+    /// out), each after waiting a random while at its start so that there is something to
+    /// improve.
+    fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
+        use mapf_core::generate::{random_agents, random_map};
+        let grid = random_map(side, side, 0.2, seed).unwrap();
+        let (starts, goals) = random_agents(&grid, agents, seed).unwrap();
+        let dist = crate::build_all(&grid, &goals);
+        let mut table = Reservations::new(grid.num_cells(), 64);
+        let mut search = ShortestSafe::new();
+        let (mut s, mut g, mut paths) = (Vec::new(), Vec::new(), Vec::new());
+        for a in 0..agents {
+            let Safe::Path(p) = search.search(&grid, &dist[a], (starts[a], goals[a]), &table, 400, 1_000_000) else {
+                continue;
+            };
+            let wait = (a as u64 * 7 + seed) % 5;
+            let mut delayed = vec![p[0]; wait as usize];
+            delayed.extend_from_slice(&p);
+            if !table.admits(&delayed) {
+                delayed = p;
+            }
+            table.insert(paths.len() as u32, &delayed);
+            s.push(starts[a]);
+            g.push(goals[a]);
+            paths.push(delayed);
+        }
+        let inst = Instance::new("t", "t.map", Arc::new(grid), s, g).unwrap();
+        (inst, paths)
+    }
+
+    #[test]
+    fn passers_of_a_goal_come_latest_first() {
+        // Agent 0 waits at (0,0) until agents 1 and 2 have crossed its goal (2,0), at
+        // t = 2 and t = 3, and arrives at t = 5 (distance 2).
+        let grid = Arc::new(Grid::from_ascii(".....\n....."));
+        let c = |x, y| grid.cell_at(x, y).unwrap();
+        let plan = [
+            vec![c(0, 0), c(0, 0), c(0, 0), c(0, 0), c(1, 0), c(2, 0)],
+            vec![c(4, 0), c(3, 0), c(2, 0), c(1, 0), c(1, 1)],
+            vec![c(4, 1), c(3, 1), c(3, 0), c(2, 0), c(2, 1)],
+        ];
+        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
+        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
+        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
+        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.to_vec())).is_empty());
+        let mut table = Reservations::new(grid.num_cells(), 8);
+        for (a, p) in plan.iter().enumerate() {
+            table.insert(a as u32, p);
+        }
+        let dist = crate::build_all(&grid, &inst.goals);
+        let s = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+        let found = |size: usize, taken: &[usize]| {
+            let mut members = vec![0];
+            let any = passers(s, 0, &table, size, taken, &mut members);
+            (any, members)
+        };
+        assert_eq!(found(8, &[]), (true, vec![0, 2, 1]));
+        assert_eq!(found(2, &[]), (true, vec![0, 2]));
+        assert_eq!(found(8, &[2]), (true, vec![0, 1]), "a member of another group of the round");
+        assert_eq!(found(8, &[1, 2]), (false, vec![0]));
+        let mut members = vec![1];
+        assert!(!passers(s, 1, &table, 8, &[], &mut members), "nobody crosses (1,1)");
+    }
+
+    #[test]
+    fn parallel_rounds_keep_plans_valid_and_repeat_exactly() {
+        let mut clashes = 0;
+        for seed in 0..6 {
+            let (inst, plan) = random_plan(14, 50, seed);
+            let n = inst.num_agents();
+            // Every agent's start is free at t = 0 in the plan (the plan is valid).
+            assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.clone())).is_empty());
+            let before: u64 = plan.iter().map(|p| cost(p)).sum();
+            let dist = crate::build_all(&inst.grid, &inst.goals);
+            let setting = Setting { grid: &inst.grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+            let limits = Limits { max_tries: Some(300), ..Limits::default() };
+            for threads in [1, 2, 3] {
+                let run = || {
+                    let mut paths = plan.clone();
+                    let figures = improve(setting, &mut paths, Replanning { group: 4, threads, seed }, &limits);
+                    (paths, figures)
+                };
+                let (paths, figures) = run();
+                let (again, _) = run();
+                assert_eq!(paths, again, "seed {seed}, {threads} threads: two runs differ");
+                let violations = mapf_core::validate::validate(&inst, &Solution::new(paths.clone()));
+                assert!(violations.is_empty(), "seed {seed}, {threads} threads: {violations:?}");
+                let after: u64 = paths.iter().map(|p| cost(p)).sum();
+                assert!(after < before, "seed {seed}, {threads} threads, {n} agents: SOC {before} -> {after}");
+                assert_eq!(figures.soc_before, before);
+                assert!(figures.tried <= 300 && figures.kept + figures.clashed <= figures.tried);
+                if threads == 1 {
+                    assert_eq!(figures.clashed, 0, "one thread plans every group against the last commit");
+                }
+                clashes += figures.clashed;
+            }
+        }
+        // Groups of one round meet often enough on these maps for the commit check to
+        // have refused some: the test sees it work.
+        assert!(clashes > 0, "no group clashed with another of its round");
     }
 }

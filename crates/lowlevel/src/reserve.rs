@@ -177,6 +177,18 @@ impl Reservations {
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {
         (0..=self.horizon).rev().find(|&t| self.bit(cell, t))
     }
+
+    /// Whether an agent on `path` (non-empty, resting on its last cell from its last
+    /// step on) would collide with nobody in the table: the rules [`ShortestSafe`] plans
+    /// by. Used to check a path planned against an older state of the table.
+    pub fn admits(&self, path: &[Cell]) -> bool {
+        let end = path.len() - 1;
+        let goal = path[end];
+        !self.taken(path[0], 0)
+            && !path.windows(2).enumerate().any(|(t, m)| self.blocked(m[0], m[1], t as u32))
+            && self.resting[goal.idx()].1 == NOBODY
+            && self.last_pass(goal).is_none_or(|t| t < end as u32)
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -466,6 +478,84 @@ mod tests {
         assert!(matches!(plan(&grid, &[], 8, (0, 0), (3, 0), 3), Safe::Path(_)));
     }
 
+    /// A small deterministic generator of numbers below `n` (the tests need no more).
+    fn xorshift(mut state: u64) -> impl FnMut(u64) -> u32 {
+        move |n| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n) as u32
+        }
+    }
+
+    /// A random map of 3-6 x 2-5 cells, one cell in `one_in` blocked on average.
+    fn small_grid(rand: &mut impl FnMut(u64) -> u32, one_in: u64) -> Grid {
+        let (w, h) = (3 + rand(4), 2 + rand(4));
+        let free: Vec<bool> = (0..w * h).map(|_| rand(one_in) > 0).collect();
+        Grid::from_mask(w, h, &free)
+    }
+
+    #[test]
+    fn admits_agrees_with_the_validator() {
+        use mapf_core::{Instance, Solution, validate::validate};
+        use std::sync::Arc;
+        let mut rand = xorshift(0x9E37_79B9_7F4A_7C15);
+        let (mut admitted, mut refused) = (0, 0);
+        for case in 0..400 {
+            let grid = Arc::new(small_grid(&mut rand, 6));
+            let cells: Vec<Cell> = (0..grid.num_cells() as u32).map(Cell).collect();
+            if cells.len() < 4 {
+                continue;
+            }
+            // A valid plan of others (each planned against those before it), then one
+            // more agent on a random walk that ends with a shortest way to its goal.
+            let mut table = Reservations::new(grid.num_cells(), case % 4);
+            let mut search = ShortestSafe::new();
+            let (mut starts, mut goals, mut paths) = (Vec::new(), Vec::new(), Vec::new());
+            for a in 0..1 + rand(4) {
+                let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
+                if starts.contains(&s) || goals.contains(&g) {
+                    continue;
+                }
+                let dist = DistTable::bfs(&grid, g);
+                if let Safe::Path(p) = search.search(&grid, &dist, (s, g), &table, 30, 100_000) {
+                    table.insert(a, &p);
+                    starts.push(s);
+                    goals.push(g);
+                    paths.push(p);
+                }
+            }
+            let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
+            let dist = DistTable::bfs(&grid, g);
+            if starts.contains(&s) || goals.contains(&g) || dist.get(s) == UNREACHABLE {
+                continue;
+            }
+            let mut walk = vec![s];
+            for _ in 0..rand(8) {
+                let c = *walk.last().unwrap();
+                let moves: Vec<Cell> = std::iter::once(c).chain(grid.neighbors(c)).collect();
+                walk.push(moves[rand(moves.len() as u64) as usize]);
+            }
+            while let Some(&c) = walk.last()
+                && c != g
+            {
+                walk.push(grid.neighbors(c).find(|&m| dist.get(m) < dist.get(c)).unwrap());
+            }
+            starts.push(s);
+            goals.push(g);
+            paths.push(walk.clone());
+            let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
+            let valid = validate(&inst, &Solution::new(paths)).is_empty();
+            assert_eq!(table.admits(&walk), valid, "case {case}: {walk:?}");
+            if valid {
+                admitted += 1;
+            } else {
+                refused += 1;
+            }
+        }
+        assert!(admitted > 50 && refused > 50, "admitted {admitted}, refused {refused}");
+    }
+
     /// The shortest arrival by brute force: breadth-first over `(cell, t)` up to `limit`.
     fn brute_force(grid: &Grid, table: &Reservations, start: Cell, goal: Cell, limit: u32) -> Option<u32> {
         if table.occupant(start, 0).is_some() || table.resting[goal.idx()].1 != NOBODY {
@@ -492,19 +582,10 @@ mod tests {
 
     #[test]
     fn searches_match_brute_force_through_every_table_layout() {
-        // A small deterministic generator (the test needs no more).
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut rand = |n: u64| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n) as u32
-        };
+        let mut rand = xorshift(0x2545_F491_4F6C_DD1D);
         let (mut compared, mut found) = (0, 0);
         for case in 0..300 {
-            let (w, h) = (3 + rand(4), 2 + rand(4));
-            let free: Vec<bool> = (0..w * h).map(|_| rand(5) > 0).collect();
-            let grid = Grid::from_mask(w, h, &free);
+            let grid = small_grid(&mut rand, 5);
             let cells: Vec<Cell> = (0..grid.num_cells() as u32).map(Cell).collect();
             if cells.len() < 3 {
                 continue;
@@ -548,12 +629,13 @@ mod tests {
                                 assert!(!table.blocked(p[t], p[t + 1], t as u32), "case {case}: collision in {p:?}");
                             }
                             assert_eq!((p[0], *p.last().unwrap()), (s, g));
+                            assert!(table.admits(&p), "case {case}: the table refuses its own search's {p:?}");
                             Some(p.len() as u32 - 1)
                         }
                         Safe::NoPath => None,
                         Safe::GaveUp => panic!("case {case}: gave up"),
                     };
-                    assert_eq!(got, expected, "case {case}: {w}x{h}, limit {limit}");
+                    assert_eq!(got, expected, "case {case}: {}x{}, limit {limit}", grid.width(), grid.height());
                 }
             }
             compared += 1;

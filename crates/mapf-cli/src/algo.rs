@@ -57,6 +57,8 @@ pub struct Params {
     pub alpha: usize,
     /// Time for improving the solution after the search (zero: none).
     pub improve: Duration,
+    /// Threads of the improvement (`>= 1`; `None`: `threads`).
+    pub improve_threads: Option<usize>,
 }
 
 /// The solver `algo` with `params`, or a bad-input error when a parameter does not
@@ -64,9 +66,19 @@ pub struct Params {
 pub fn build(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
     let solver = search(algo, params)?;
     if params.improve.is_zero() {
+        if let Some(n) = params.improve_threads {
+            return Err(Failure::input(format!(
+                "--improve-threads {n}: there is no improvement to run it on (add --improve SECONDS)"
+            )));
+        }
         return Ok(solver);
     }
-    let config = ImproveConfig { time: params.improve, seed: params.seed, ..ImproveConfig::default() };
+    let config = ImproveConfig {
+        time: params.improve,
+        seed: params.seed,
+        threads: params.improve_threads.unwrap_or(params.threads),
+        ..ImproveConfig::default()
+    };
     Ok(Box::new(Improving { inner: solver, config }))
 }
 
@@ -121,6 +133,7 @@ mod tests {
             distribution: DistributionArg::Random,
             alpha: 1,
             improve: Duration::ZERO,
+            improve_threads: None,
         }
     }
 
@@ -137,5 +150,17 @@ mod tests {
         let Err(e) = build(Algo::Ecbs, &Params { threads: 2, ..params() }) else { panic!("threads = 2 accepted") };
         assert_eq!(e.code, Code::BadInput);
         assert!(e.error.to_string().contains("--threads 2"), "{:#}", e.error);
+    }
+
+    #[test]
+    fn improve_threads_need_an_improvement() {
+        let Err(e) = build(Algo::Ecbs, &Params { improve_threads: Some(2), ..params() }) else {
+            panic!("--improve-threads without --improve accepted")
+        };
+        assert_eq!(e.code, Code::BadInput);
+        assert!(e.error.to_string().contains("--improve-threads 2"), "{:#}", e.error);
+        // serial ECBS with a parallel improvement is fine
+        let with = Params { improve: Duration::from_secs(1), improve_threads: Some(2), ..params() };
+        assert!(build(Algo::Ecbs, &with).is_ok());
     }
 }

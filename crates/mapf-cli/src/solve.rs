@@ -82,6 +82,11 @@ pub struct SolveArgs {
           value_parser = parse_seconds_or_zero)]
     pub improve: Duration,
 
+    /// Groups replanned at once by --improve, one per thread (default: --threads; more
+    /// threads than cores is fine). The result depends on N, not on the threads' timing
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count)]
+    pub improve_threads: Option<usize>,
+
     /// Stop after N high-level expansions (exit 5)
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count_u64)]
     pub max_expansions: Option<u64>,
@@ -130,6 +135,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         distribution: args.distribution,
         alpha: args.alpha,
         improve: args.improve,
+        improve_threads: args.improve_threads,
     };
     let mut solver = algo::build(args.algo, &params)?;
     for path in [&args.output, &args.stats].into_iter().flatten() {
@@ -182,8 +188,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     }
     if let (Some(imp), Some(soc)) = (&stats.improve, stats.soc) {
         let ms = stats.phase_ms.get("improve").copied().unwrap_or(0.0);
+        // Cheaper groups that met a group committed before them in a parallel round.
+        let clashed =
+            if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
         say(format!(
-            "improved: SOC {} -> {soc} in {:.3} s ({} of {} replanning attempts kept)",
+            "improved: SOC {} -> {soc} in {:.3} s ({} of {} replanning attempts kept{clashed})",
             imp.soc_before,
             ms / 1e3,
             imp.kept,

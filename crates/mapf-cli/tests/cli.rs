@@ -142,6 +142,17 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     assert_eq!(soc(&improved), soc(&plain));
     // A time too large for the clock is no limit of its own (no overflow).
     mapf(&["solve", "-q", "--improve", "1e19", "-t", "5"]).expect(0, &[]);
+    // Serial ECBS with the improvement on two threads (parallel rounds of groups).
+    let par =
+        mapf(&["solve", "--improve", "0.5", "--improve-threads", "2", "-o", &s(&improved), "--stats", &s(&stats)]);
+    par.expect(0, &["improved: SOC "]);
+    mapf(&["validate", "--solution", &s(&improved)]).expect(0, &["valid: 100 agents"]);
+    assert!(soc(&improved) < soc(&plain), "{} -> {} on two threads", soc(&plain), soc(&improved));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(json["stats"]["improve"]["clashed"].as_u64().is_some(), "{json}");
+    // Threads for an improvement that is not asked for, or none at all: bad input.
+    mapf(&["solve", "--improve-threads", "2"]).expect(2, &["--improve-threads 2", "--improve SECONDS"]);
+    mapf(&["solve", "--improve", "1", "--improve-threads", "0"]).expect(2, &["--improve-threads"]);
 }
 
 #[test]

@@ -249,6 +249,10 @@ pub struct ImproveFigures {
     /// Expansions of the replanning searches (not in `ll_expanded`, the search's).
     #[serde(default)]
     pub expanded: u64,
+    /// Attempts that came out cheaper but whose new paths collided with those of a group
+    /// committed before them in the same parallel round (they keep their old paths).
+    #[serde(default)]
+    pub clashed: u64,
 }
 
 #[cfg(test)]
