@@ -8,7 +8,9 @@
 
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
-use lowlevel::{Cat, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of};
+use lowlevel::{
+    Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of,
+};
 use mapf_core::{Budget, Cell, Instance, Stop};
 use std::sync::Arc;
 
@@ -64,6 +66,60 @@ pub struct ExpandCounters {
     pub bypasses: u64,
 }
 
+/// The scratch space of one low-level search: the search, its constraints and the CAT
+/// of the node's other agents.
+#[derive(Debug)]
+struct Scratch {
+    search: FocalSearch,
+    cons: ConstraintSet,
+    cat: SyncedCat<SharedPath>,
+}
+
+impl Scratch {
+    fn new(cells: usize) -> Scratch {
+        Scratch { search: FocalSearch::new(), cons: ConstraintSet::default(), cat: SyncedCat::new(cells) }
+    }
+
+    fn bytes(&self) -> usize {
+        self.cat.cat().bytes() + self.search.bytes()
+    }
+
+    /// Sets the constraints of `agent` in `node`'s child with `constraint` added, and the
+    /// CAT to the node's other agents.
+    fn prepare(&mut self, p: &Problem, node: &HlNode, agent: u32, constraint: Constraint) {
+        let goal = p.instance.goals[agent as usize];
+        self.cons.reset(goal, std::iter::once(constraint).chain(node.constraints_of(agent)));
+        self.cat.sync(&node.paths, Some(agent as usize), same_path);
+    }
+
+    /// Plans `agent` under the prepared constraints, avoiding `cat` (by default the
+    /// prepared CAT).
+    fn plan(
+        &mut self,
+        p: &Problem,
+        agent: usize,
+        cat: Option<&Cat>,
+        effort_cap: Option<u64>,
+        budget: &Budget,
+    ) -> Result<lowlevel::Found, Failure> {
+        let q = Query {
+            grid: &p.instance.grid,
+            dist: &p.dist[agent],
+            start: p.instance.starts[agent],
+            goal: p.instance.goals[agent],
+            constraints: &self.cons,
+            cat: cat.unwrap_or_else(|| self.cat.cat()),
+            w: p.w,
+            budget: Some(budget),
+            effort_cap,
+        };
+        self.search.search(&q)
+    }
+}
+
+/// Runs both tasks, at once if it can ([`Expander::plan_children_with`]).
+pub type Join = fn(&mut (dyn FnMut() + Send), &mut (dyn FnMut() + Send));
+
 /// One thread's expansion machinery.
 #[derive(Debug)]
 pub struct Expander {
@@ -71,9 +127,10 @@ pub struct Expander {
     pub bypass: bool,
     /// Low-level conflict-avoidance effort cap (see [`lowlevel::Query::effort_cap`]).
     pub effort_cap: Option<u64>,
-    search: FocalSearch,
-    cons: ConstraintSet,
-    cat: SyncedCat<SharedPath>,
+    main: Scratch,
+    /// With [`Expander::plan_children_with`]: how to run two searches at once, and the
+    /// second child's scratch space.
+    second: Option<(Join, Box<Scratch>)>,
     pub counters: ExpandCounters,
     /// Which conflict a split takes (serial ECBS: the earliest).
     pub choice: ConflictChoice,
@@ -84,7 +141,7 @@ impl Expander {
     /// table and its low-level search. The memory budget counts them with the distance
     /// tables and the nodes.
     pub fn scratch_bytes(&self) -> u64 {
-        (self.cat.cat().bytes() + self.search.bytes()) as u64
+        (self.main.bytes() + self.second.as_ref().map_or(0, |(_, s)| s.bytes())) as u64
     }
 
     /// What this expander holds for the memory budget besides nodes: the shared distance
@@ -105,34 +162,37 @@ impl Expander {
             problem,
             bypass,
             effort_cap,
-            search: FocalSearch::new(),
-            cons: ConstraintSet::default(),
-            cat: SyncedCat::new(cells),
+            main: Scratch::new(cells),
+            second: None,
             counters: ExpandCounters::default(),
             choice: ConflictChoice::Earliest,
         }
     }
 
+    /// Plans the two children of each split at once, by `join`, with a second search,
+    /// constraint set and CAT. The expansions are the same as one after the other; only
+    /// the second child's search also runs when the first child is adopted by bypass
+    /// (its result is then dropped). For a caller with idle threads during an expansion
+    /// (PB-ECBS passes `rayon::join`; this crate starts no threads of its own).
+    pub fn plan_children_with(&mut self, join: Join) {
+        let cells = self.problem.instance.grid.num_cells();
+        let scratch = self.second.take().map_or_else(|| Box::new(Scratch::new(cells)), |(_, s)| s);
+        self.second = Some((join, scratch));
+    }
+
     /// Low-level expansions and generations so far.
     pub fn ll_counters(&self) -> lowlevel::Counters {
-        self.search.counters
+        let mut c = self.main.search.counters;
+        if let Some((_, s)) = &self.second {
+            c.expanded += s.search.counters.expanded;
+            c.generated += s.search.counters.generated;
+        }
+        c
     }
 
     fn plan(&mut self, agent: usize, cat: Option<&Cat>, budget: &Budget) -> Result<lowlevel::Found, Failure> {
-        let p = &*self.problem;
-        let q = Query {
-            grid: &p.instance.grid,
-            dist: &p.dist[agent],
-            start: p.instance.starts[agent],
-            goal: p.instance.goals[agent],
-            constraints: &self.cons,
-            cat: cat.unwrap_or_else(|| self.cat.cat()),
-            w: p.w,
-            budget: Some(budget),
-            effort_cap: self.effort_cap,
-        };
         self.counters.ll_searches += 1;
-        self.search.search(&q)
+        self.main.plan(&self.problem, agent, cat, self.effort_cap, budget)
     }
 
     /// The root: each agent planned in turn, avoiding the agents planned before it.
@@ -144,12 +204,12 @@ impl Expander {
         let mut lbs = Vec::with_capacity(n);
         let (fixed, mut path_bytes) = (p.fixed_bytes(), 0u64);
         for a in 0..n {
-            self.cons.reset(p.instance.goals[a], []);
+            self.main.cons.reset(p.instance.goals[a], []);
             let found = self.plan(a, Some(&cat), budget)?;
             path_bytes += (found.path.len() * std::mem::size_of::<Cell>()) as u64;
             if a % 64 == 63 {
                 // the memory budget also holds while the root is built (its table grows)
-                let held = || fixed + path_bytes + (cat.bytes() + self.search.bytes()) as u64;
+                let held = || fixed + path_bytes + (cat.bytes() + self.main.search.bytes()) as u64;
                 budget.check_held(0, held).map_err(Failure::Stopped)?;
             }
             cat.add_path(&found.path);
@@ -171,20 +231,46 @@ impl Expander {
         let conflict: Conflict = node.choose_conflict(self.choice).expect("expand needs a conflict");
         let threshold = threshold_of(self.problem.w, lb_min);
         let mut children = Vec::with_capacity(2);
-        for (agent, constraint) in conflict.branches() {
+        let branches = conflict.branches();
+        // The second child's search, run beside the first's.
+        let mut ahead = None;
+        if let Some((join, second)) = self.second.as_mut() {
+            let p = &*self.problem;
+            let ([(a0, c0), (a1, c1)], cap) = (branches, self.effort_cap);
+            let main = &mut self.main;
+            main.prepare(p, &node, a0, c0);
+            second.prepare(p, &node, a1, c1);
+            let (mut r0, mut r1) = (None, None);
+            join(&mut || r0 = Some(main.plan(p, a0 as usize, None, cap, budget)), &mut || {
+                r1 = Some(second.plan(p, a1 as usize, None, cap, budget))
+            });
+            self.counters.ll_searches += 2;
+            let ran = "join runs both tasks";
+            ahead = Some((r0.expect(ran), r1.expect(ran)));
+        }
+        for (i, (agent, constraint)) in branches.into_iter().enumerate() {
             let link = Arc::new(ConstraintLink { agent, constraint, parent: node.constraints.clone() });
             let a = agent as usize;
-            let goal = self.problem.instance.goals[a];
-            self.cons.reset(goal, std::iter::once(constraint).chain(node.constraints_of(agent)));
-            self.cat.sync(&node.paths, Some(a), same_path);
-            let found = match self.plan(a, None, budget) {
+            let planned = match ahead.as_mut() {
+                Some((r0, r1)) => std::mem::replace(if i == 0 { r0 } else { r1 }, Err(Failure::NoPath)),
+                None => {
+                    self.main.prepare(&self.problem, &node, agent, constraint);
+                    self.plan(a, None, budget)
+                }
+            };
+            let found = match planned {
                 Ok(f) => f,
                 Err(Failure::NoPath) => continue,
                 Err(Failure::Stopped(s)) => return Err(s),
             };
+            // The CAT this child's path was planned against (the node's other agents).
+            let cat = match (&self.second, ahead.is_some() && i == 1) {
+                (Some((_, second)), true) => second.cat.cat(),
+                _ => self.main.cat.cat(),
+            };
             let new_path: SharedPath = found.path.into();
             let mut conflicts: Vec<Conflict> = node.conflicts.iter().filter(|c| !c.involves(agent)).copied().collect();
-            conflicts.extend(conflicts_of(agent, &new_path, &node.paths, self.cat.cat()));
+            conflicts.extend(conflicts_of(agent, &new_path, &node.paths, cat));
             conflicts.sort_unstable();
             let lb_a = found.lb.max(node.lbs[a]);
             let cost = node.cost - (node.paths[a].len() as u64 - 1) + found.cost as u64;

@@ -567,3 +567,48 @@ fn improving_keeps_plans_valid_bounded_and_never_worse() {
     // to see the improvement work.
     assert!(t.lowered * 20 >= t.solved && t.to_opt > 0, "the improvement should lower some plans: {t:?}");
 }
+
+/// An expander that plans both children of a split at once (`rayon::join` on a 2-thread
+/// pool, as PB-ECBS uses it) runs the same search as the serial one: the same plan, the
+/// same high-level expansions and bypasses, for every configuration on the larger grids.
+#[test]
+fn children_planned_in_parallel_give_the_serial_search() {
+    use ecbs_serial::ecbs::run_with;
+    use ecbs_serial::{Expander, NoHook, Problem};
+    use mapf_core::Stats;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
+    let run = |inst: &Instance, config: &EcbsConfig, parallel: bool| {
+        let problem = Arc::new(Problem::new(inst.clone(), config.w));
+        let mut ex = Expander::new(problem, config.bypass, config.ll_effort_cap);
+        ex.choice = config.choice;
+        if parallel {
+            ex.plan_children_with(|a, b| {
+                rayon::join(a, b);
+            });
+        }
+        let mut stats = Stats::default();
+        let budget = Budget::unlimited().with_expansions(CAP);
+        let outcome = pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut NoHook));
+        (outcome.solution().cloned(), outcome.status(), ex.counters.expanded, ex.counters.bypasses)
+    };
+    let seen = RefCell::new((0u32, 0u64));
+    let result = runner(LARGE_CASES / 3).run(&cases(6..=8, 0.8, 2..=10, true), |case| {
+        let inst = case.instance();
+        for config in large_configs() {
+            let serial = run(&inst, &config, false);
+            let parallel = run(&inst, &config, true);
+            if serial != parallel {
+                return fail(format!("{config:?}: serial {serial:?}, parallel children {parallel:?}"));
+            }
+            let mut s = seen.borrow_mut();
+            s.0 += 1;
+            s.1 += serial.3;
+        }
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let (compared, bypassed) = seen.into_inner();
+    assert!(compared > 0 && bypassed > 0, "{compared} runs compared, {bypassed} bypasses");
+}

@@ -143,6 +143,13 @@ impl PbEcbs {
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
         ex.choice = c.ecbs.choice;
+        if threads > 1 {
+            // Between phases the pool would sit idle while one expansion plans its two
+            // children one after the other.
+            ex.plan_children_with(|a, b| {
+                rayon::join(a, b);
+            });
+        }
         let params = PhaseParams {
             threads,
             alpha: c.alpha,

@@ -63,10 +63,19 @@ fn phase_off_is_exactly_serial_ecbs() {
             let budget = Budget::unlimited().with_expansions(CAP);
             for w in [1.0, 1.5] {
                 let serial = Ecbs::new(EcbsConfig { w, ..EcbsConfig::default() }).solve(&inst, &budget);
-                let off = PbConfig { alpha: usize::MAX, root_effort_cap: None, root_batch: 1, ..config(w, 2) };
-                let pb = PbEcbs::new(off).solve(&inst, &budget);
-                prop_assert_eq!(key(&pb), key(&serial), "w {}", w);
-                prop_assert_eq!(pb.stats.ll_expanded, serial.stats.ll_expanded);
+                for threads in [1, 2] {
+                    let off =
+                        PbConfig { alpha: usize::MAX, root_effort_cap: None, root_batch: 1, ..config(w, threads) };
+                    let pb = PbEcbs::new(off).solve(&inst, &budget);
+                    prop_assert_eq!(key(&pb), key(&serial), "w {}, {} threads", w, threads);
+                    // On two threads both children of a split are planned at once, also when
+                    // the first is adopted by bypass and the serial search skips the second.
+                    if threads == 1 {
+                        prop_assert_eq!(pb.stats.ll_expanded, serial.stats.ll_expanded);
+                    } else {
+                        prop_assert!(pb.stats.ll_expanded >= serial.stats.ll_expanded);
+                    }
+                }
             }
             Ok(())
         })
