@@ -116,6 +116,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
         batch: 1 + below(rng, 64) as usize,
         root_effort_cap: if below(rng, 2) == 0 { None } else { Some(1 + below(rng, 256)) },
         root_batch: 1 + below(rng, 64) as usize,
+        min_yield: [0.0, 0.5, 1.0][below(rng, 3) as usize],
     };
     vec![
         ("ecbs", ecbs.w, 1, Box::new(Ecbs::new(ecbs)) as Box<dyn Solver>),

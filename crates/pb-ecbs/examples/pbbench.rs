@@ -6,7 +6,7 @@
 //! ```text
 //! cargo run --release -p pb-ecbs --example pbbench -- [--reps N] [--limit SECS]
 //!     [--suite warehouse|shanghai|all] [--agents 1000,2000] [--solvers ecbs,pb1,pb2]
-//!     [--alpha A] [--windows K] [--batch B] [--root-cap C|none] [--root-batch R] [--ll-cap C|none] [--w W]
+//!     [--alpha A] [--min-yield Y] [--windows K] [--batch B] [--root-cap C|none] [--root-batch R] [--ll-cap C|none] [--w W]
 //!     [--scen N (warehouse scenario 10000agents-N, Shanghai seed N-1)]
 //! ```
 
@@ -17,7 +17,9 @@ use mapf_core::generate::random_instance;
 use mapf_core::movingai::{instance_from_scenario, read_map, read_scen};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
-use pb_ecbs::{DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs};
+use pb_ecbs::{
+    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -30,6 +32,7 @@ struct Args {
     agents: Option<Vec<usize>>,
     solvers: Vec<String>,
     alpha: usize,
+    min_yield: f64,
     windows: Option<usize>,
     batch: usize,
     root_cap: Option<u64>,
@@ -47,6 +50,7 @@ fn parse_args() -> Result<Args, String> {
         agents: None,
         solvers: vec!["ecbs".into(), "pb1".into(), "pb2".into()],
         alpha: DEFAULT_ALPHA,
+        min_yield: DEFAULT_MIN_YIELD,
         windows: None,
         batch: DEFAULT_BATCH,
         root_cap: DEFAULT_ROOT_EFFORT_CAP,
@@ -70,6 +74,7 @@ fn parse_args() -> Result<Args, String> {
             }
             "--solvers" => a.solvers = value()?.split(',').map(String::from).collect(),
             "--alpha" => a.alpha = value()?.parse().map_err(|e| bad(format!("{e}")))?,
+            "--min-yield" => a.min_yield = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--windows" => a.windows = Some(value()?.parse().map_err(|e| bad(format!("{e}")))?),
             "--batch" => a.batch = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--root-cap" => {
@@ -137,6 +142,7 @@ fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Resu
         ecbs,
         threads,
         alpha: args.alpha,
+        min_yield: args.min_yield,
         windows: args.windows,
         batch: args.batch,
         root_effort_cap: args.root_cap,
@@ -146,11 +152,12 @@ fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Resu
     let report = pb.solve(inst, budget);
     let c = pb.last_counters().map_or(String::new(), |c| {
         format!(
-            "accept-ms {:.0} first-phase {}/{} phases {} rounds {} searches {} accepted {} over-bound {} not-better {} resolved {} root-LL {} bypass-LL {}",
+            "accept-ms {:.0} first-phase {}/{} phases {} skipped {} rounds {} searches {} accepted {} over-bound {} not-better {} resolved {} root-LL {} bypass-LL {}",
             report.stats.phase_ms.get("bypass_accept").copied().unwrap_or(0.0),
             c.first_phase_accepted,
             c.first_phase_searches,
             c.phases,
+            c.skipped,
             c.rounds,
             c.searches,
             c.accepted,

@@ -49,6 +49,10 @@ pub struct PbCounters {
     pub root_ll_expanded: u64,
     /// Low-level expansions of the phase's searches (the parallel part).
     pub bypass_ll_expanded: u64,
+    /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier
+    /// phase adopted too few of its candidates (`PbConfig::min_yield`).
+    #[serde(default)]
+    pub skipped: u64,
 }
 
 /// A candidate path and its conflicts with the agents not picked in its round.
@@ -114,6 +118,9 @@ pub struct PhaseParams {
     pub root_batch: usize,
     /// Low-level effort cap of the root's searches (`None`: the expander's).
     pub root_cap: Option<u64>,
+    /// Later nodes skip the phase once a phase adopts fewer than this share of its
+    /// candidates (0: never).
+    pub min_yield: f64,
 }
 
 /// The [`BeforeExpand`] step of PB-ECBS.
@@ -144,6 +151,9 @@ pub struct ParallelBypass {
     counter: WindowCounter,
     root_batch: usize,
     root_cap: Option<u64>,
+    min_yield: f64,
+    /// Whether every phase so far adopted at least `min_yield` of its candidates.
+    paying: bool,
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
@@ -170,6 +180,8 @@ impl ParallelBypass {
             counter: WindowCounter::new(cells, &problem.instance.goals, params.windows),
             root_batch: params.root_batch.max(1),
             root_cap: params.root_cap,
+            min_yield: params.min_yield,
+            paying: true,
             resolved_in_round: 0,
             counters: PbCounters::default(),
             bypass_time: Duration::ZERO,
@@ -404,7 +416,12 @@ impl BeforeExpand for ParallelBypass {
         if node.conflicts.len() < self.alpha {
             return Ok(());
         }
+        if !self.paying {
+            self.counters.skipped += 1;
+            return Ok(());
+        }
         self.counters.phases += 1;
+        let (searches, accepted) = (self.counters.searches, self.counters.accepted);
         let threshold = threshold_of(self.problem.w, lb_min);
         let (before, cost_before) = (node.conflicts.len(), node.cost);
         let result = loop {
@@ -421,6 +438,12 @@ impl BeforeExpand for ParallelBypass {
             }
         };
         self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
+        // A phase whose candidates mostly fail repeats searches the ECBS step would make
+        // anyway (an agent's path changes mostly when a split replans it): stop paying.
+        let (tried, adopted) = (self.counters.searches - searches, self.counters.accepted - accepted);
+        if (adopted as f64) < self.min_yield * tried as f64 {
+            self.paying = false;
+        }
         self.counters.bypass_ll_expanded = self.ll_counters().expanded;
         if self.counters.phases == 1 {
             self.counters.first_phase_searches = self.counters.searches;

@@ -23,6 +23,9 @@ pub const DEFAULT_BATCH: usize = 16;
 /// The default [`PbConfig::root_batch`]. See `docs/pb-ecbs.md`.
 pub const DEFAULT_ROOT_BATCH: usize = 32;
 
+/// The default [`PbConfig::min_yield`]. See `docs/pb-ecbs.md`.
+pub const DEFAULT_MIN_YIELD: f64 = 0.5;
+
 /// The default [`PbConfig::root_effort_cap`]. See `docs/pb-ecbs.md`.
 pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = Some(4096);
 
@@ -52,6 +55,12 @@ pub struct PbConfig {
     /// against the agents of the batches before it. Independent of `threads`, so that
     /// every thread count gives the same result; `1` plans the root as serial ECBS does.
     pub root_batch: usize,
+    /// Once a phase adopts fewer than this share of its candidates, later nodes skip the
+    /// phase (0: every node with `>= alpha` conflicts runs it, as in the paper). On the
+    /// warehouse the first phase adopts 85% and later ones almost never search; on
+    /// Shanghai_0_256 the later ones adopt about one candidate in ten and double the
+    /// low-level work of the tail.
+    pub min_yield: f64,
 }
 
 impl Default for PbConfig {
@@ -64,6 +73,7 @@ impl Default for PbConfig {
             batch: DEFAULT_BATCH,
             root_effort_cap: DEFAULT_ROOT_EFFORT_CAP,
             root_batch: DEFAULT_ROOT_BATCH,
+            min_yield: DEFAULT_MIN_YIELD,
         }
     }
 }
@@ -157,6 +167,7 @@ impl PbEcbs {
             batch: c.batch,
             root_batch: c.root_batch,
             root_cap: c.root_effort_cap,
+            min_yield: c.min_yield,
         };
         let mut hook = ParallelBypass::new(problem, params);
         let outcome = run_with(&mut ex, budget, stats, &mut hook);

@@ -127,6 +127,41 @@ fn one_thread_is_as_valid_and_bounded_as_serial_ecbs_and_threads_agree() {
     assert!(serial_only <= both / 20, "PB-ECBS fails where serial ECBS succeeds too often");
 }
 
+/// `min_yield`: with 0 every node with `>= alpha` conflicts runs the phase (the paper's
+/// rule); with 1 the first phase that rejects a candidate is the last, and the nodes
+/// after it skip the phase. Either way the plan is valid and bounded.
+#[test]
+fn phases_stop_once_they_stop_paying() {
+    let mut runner = TestRunner::new(Config { cases: 60, failure_persistence: None, ..Config::default() });
+    let seen = std::cell::Cell::new((0u64, 0u64));
+    runner
+        .run(&small_instances(), |inst| {
+            let budget = Budget::unlimited().with_expansions(CAP);
+            for min_yield in [0.0, 1.0] {
+                let mut pb = PbEcbs::new(PbConfig { min_yield, ..config(2.0, 2) });
+                let r = pb.solve(&inst, &budget);
+                if r.outcome.solution().is_some() {
+                    check_solved(&inst, 2.0, &r).map_err(|e| TestCaseError::fail(format!("{min_yield}: {e}")))?;
+                }
+                let Some(c) = pb.last_counters() else { continue };
+                let (mut strict, mut skipped) = seen.get();
+                if min_yield == 0.0 {
+                    prop_assert_eq!(c.skipped, 0);
+                } else if c.skipped > 0 {
+                    // Every phase but the last adopted all its candidates.
+                    prop_assert!(c.accepted < c.searches, "{:?}", c);
+                    skipped += c.skipped;
+                    strict += 1;
+                }
+                seen.set((strict, skipped));
+            }
+            Ok(())
+        })
+        .unwrap();
+    let (runs, skipped) = seen.get();
+    assert!(runs > 0 && skipped > 0, "no run skipped a phase ({runs} runs, {skipped} skips)");
+}
+
 #[test]
 fn budgets_end_runs_cleanly() {
     let grid = Arc::new(Grid::from_ascii("......\n.@@@@.\n......"));
