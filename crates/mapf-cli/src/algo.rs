@@ -55,6 +55,11 @@ pub struct Params {
     pub distribution: DistributionArg,
     /// PB-ECBS: parallel bypass runs on nodes with at least this many conflicts.
     pub alpha: usize,
+    /// PB-ECBS: the root's batch (`>= 1`), its effort cap (0: `ll_cap`'s) and the
+    /// phase's least yield (in `[0, 1]`).
+    pub root_batch: usize,
+    pub root_cap: u64,
+    pub min_yield: f64,
     /// Time for improving the solution after the search (zero: none).
     pub improve: Duration,
     /// Threads of the improvement (`>= 1`; `None`: `threads`).
@@ -108,6 +113,9 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             ecbs: ecbs_config(params),
             threads: params.threads,
             alpha: params.alpha,
+            root_batch: params.root_batch,
+            root_effort_cap: (params.root_cap > 0).then_some(params.root_cap),
+            min_yield: params.min_yield,
             ..PbConfig::default()
         }))),
     }
@@ -132,6 +140,9 @@ mod tests {
             seed: 3,
             distribution: DistributionArg::Random,
             alpha: 1,
+            root_batch: 32,
+            root_cap: 4096,
+            min_yield: 0.5,
             improve: Duration::ZERO,
             improve_threads: None,
         }

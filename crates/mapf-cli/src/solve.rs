@@ -62,6 +62,25 @@ pub struct SolveArgs {
     #[arg(long, value_name = "A", default_value_t = pb_ecbs::DEFAULT_ALPHA)]
     pub alpha: usize,
 
+    /// PB-ECBS: agents planned at once when the root is built, each against the batches
+    /// before its own (1: one by one, as serial ECBS builds it)
+    #[arg(long, value_name = "N", default_value_t = pb_ecbs::DEFAULT_ROOT_BATCH, allow_negative_numbers = true,
+          value_parser = parse_count)]
+    pub root_batch: usize,
+
+    /// PB-ECBS: the low-level effort cap of the root's searches (0: the --ll-cap value,
+    /// as serial ECBS). Smaller is a cheaper root with more conflicts; on Shanghai_0_256,
+    /// `--root-batch 1 --root-cap 0` builds a slower root that ECBS's search can finish
+    #[arg(long, value_name = "N", default_value_t = pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0))]
+    pub root_cap: u64,
+
+    /// PB-ECBS: once a parallel bypass phase adopts fewer than this share of its
+    /// candidates, later nodes skip the phase (0: every node with >= --alpha conflicts
+    /// runs it, as in the paper; at most 1)
+    #[arg(long, value_name = "Y", default_value_t = pb_ecbs::DEFAULT_MIN_YIELD, allow_hyphen_values = true,
+          value_parser = parse_share)]
+    pub min_yield: f64,
+
     /// DP-ECBS: how the threads share the search (where the children of an expanded node go)
     #[arg(long, value_enum, default_value_t = DistributionArg::Portfolio)]
     pub distribution: DistributionArg,
@@ -134,6 +153,9 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         seed: args.seed,
         distribution: args.distribution,
         alpha: args.alpha,
+        root_batch: args.root_batch,
+        root_cap: args.root_cap,
+        min_yield: args.min_yield,
         improve: args.improve,
         improve_threads: args.improve_threads,
     };
@@ -338,6 +360,14 @@ fn parse_seconds_or_zero(s: &str) -> Result<Duration, String> {
         return Err(format!("must be a finite number of seconds >= 0, not {s}"));
     }
     Duration::try_from_secs_f64(t).map_err(|_| format!("{s} s is too large"))
+}
+
+/// A share: a number from 0 to 1 (`--min-yield`).
+fn parse_share(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(y) if (0.0..=1.0).contains(&y) => Ok(y),
+        _ => Err(format!("must be a number from 0 to 1, not '{s}'")),
+    }
 }
 
 /// A whole number >= 1.

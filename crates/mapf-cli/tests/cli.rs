@@ -176,6 +176,22 @@ fn quiet_prints_nothing_and_flags_are_accepted() {
         .expect(0, &[]);
 }
 
+/// PB-ECBS's root and phase options: the serial root with the paper's phase rule solves
+/// the default instance to a valid plan, and values out of range are bad input.
+#[test]
+fn pb_ecbs_root_and_phase_options() {
+    let dir = temp("pb-options");
+    let plan = dir.join("plan.txt");
+    let args = ["--algo", "pb-ecbs", "--threads", "2", "--root-batch", "1", "--root-cap", "0", "--min-yield", "0"];
+    let mut solve = vec!["solve", "-q", "-o", plan.to_str().unwrap()];
+    solve.extend(args);
+    mapf(&solve).expect(0, &[]);
+    mapf(&["validate", "--solution", &s(&plan)]).expect(0, &["valid: 100 agents"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--min-yield", "1.5"]).expect(2, &["--min-yield", "from 0 to 1"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--min-yield", "-0.1"]).expect(2, &["--min-yield", "from 0 to 1"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--root-batch", "0"]).expect(2, &["--root-batch", "at least 1"]);
+}
+
 #[test]
 fn missing_files_exit_2_naming_the_file() {
     let dir = temp("missing");
