@@ -589,16 +589,19 @@ fn children_planned_in_parallel_give_the_serial_search() {
         let mut stats = Stats::default();
         let budget = Budget::unlimited().with_expansions(CAP);
         let outcome = pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut NoHook));
-        (outcome.solution().cloned(), outcome.status(), ex.counters.expanded, ex.counters.bypasses)
+        // With the children planned at once, every split runs both searches (after the
+        // root's one per agent), also when the first child is adopted by bypass.
+        let both = ex.counters.ll_searches == inst.num_agents() as u64 + 2 * ex.counters.expanded;
+        ((outcome.solution().cloned(), outcome.status(), ex.counters.expanded, ex.counters.bypasses), both)
     };
     let seen = RefCell::new((0u32, 0u64));
     let result = runner(LARGE_CASES / 3).run(&cases(6..=8, 0.8, 2..=10, true), |case| {
         let inst = case.instance();
         for config in large_configs() {
-            let serial = run(&inst, &config, false);
-            let parallel = run(&inst, &config, true);
-            if serial != parallel {
-                return fail(format!("{config:?}: serial {serial:?}, parallel children {parallel:?}"));
+            let (serial, _) = run(&inst, &config, false);
+            let (parallel, both_ran) = run(&inst, &config, true);
+            if serial != parallel || !both_ran {
+                return fail(format!("{config:?}: serial {serial:?}, parallel children {parallel:?} ({both_ran})"));
             }
             let mut s = seen.borrow_mut();
             s.0 += 1;

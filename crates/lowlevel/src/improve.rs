@@ -7,8 +7,12 @@
 //!
 //! First every delayed agent is tried alone, most delayed first. Then, until the limits
 //! or until many groups in a row lowered nothing ([`STALE_TRIES_PER_AGENT`]), groups: a
-//! delayed agent, picked at random, with the agents standing on one of its shortest
-//! paths when it would pass, planned in a random order.
+//! delayed agent, picked at random, with (by a coin toss) the agents standing on one of
+//! its shortest paths when it would pass, planned in a random order, or the agents that
+//! cross its goal after it could be there, planned after it.
+//!
+//! On more than one thread the groups are replanned in rounds (see [`Round`]): disjoint
+//! groups in parallel against the plan as the round began, committed in order.
 //!
 //! [`Improving`] wraps any [`Solver`] to run this on its solution within the budget.
 
@@ -76,7 +80,8 @@ fn cost(path: &[Cell]) -> u64 {
 pub struct Replanning {
     /// The most agents replanned together (at least 1).
     pub group: usize,
-    /// Groups replanned at once, one per thread (at least 1; see [`Round`]).
+    /// Threads (at least 1): on N > 1, rounds of `4 N` groups replanned at once (see
+    /// [`Round`]).
     pub threads: usize,
     pub seed: u64,
 }
@@ -84,8 +89,10 @@ pub struct Replanning {
 /// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
 /// place. Returns what it did; `soc_before` is the plan's SOC as given.
 ///
-/// The result depends on `how` and the limits, not on how the threads are scheduled:
-/// with a limit on attempts, runs repeat exactly.
+/// The plan depends on `how` and the limits, not on how the threads are scheduled:
+/// with a limit on attempts, runs with the same `how` repeat exactly. (`expanded` may
+/// vary a little: a failing search's time limit depends on the longest path its
+/// thread's table has held.) If the OS refuses the threads, it runs on one.
 pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
     let threads = how.threads.max(1);
     if threads > 1
@@ -484,8 +491,8 @@ pub struct ImproveConfig {
     pub max_tries: Option<u64>,
     /// The most agents replanned together.
     pub group: usize,
-    /// Groups replanned at once, one per thread (at least 1). The result depends on
-    /// it but not on the threads' timing.
+    /// Threads (at least 1; on N > 1, rounds of `4 N` groups replanned at once). The
+    /// result depends on it but not on the threads' timing.
     pub threads: usize,
     pub seed: u64,
 }

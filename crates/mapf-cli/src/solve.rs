@@ -101,8 +101,9 @@ pub struct SolveArgs {
           value_parser = parse_seconds_or_zero)]
     pub improve: Duration,
 
-    /// Groups replanned at once by --improve, one per thread (default: --threads; more
-    /// threads than cores is fine). The result depends on N, not on the threads' timing
+    /// Threads of --improve, which replans 4 groups per thread at once (default:
+    /// --threads; more threads than cores is fine). The result depends on N, not on the
+    /// threads' timing
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count)]
     pub improve_threads: Option<usize>,
 

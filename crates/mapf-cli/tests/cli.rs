@@ -149,7 +149,8 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     mapf(&["validate", "--solution", &s(&improved)]).expect(0, &["valid: 100 agents"]);
     assert!(soc(&improved) < soc(&plain), "{} -> {} on two threads", soc(&plain), soc(&improved));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
-    assert!(json["stats"]["improve"]["clashed"].as_u64().is_some(), "{json}");
+    let figures = &json["stats"]["improve"];
+    assert!(figures["tried"].as_u64() > Some(0) && figures["clashed"].as_u64() <= figures["tried"].as_u64(), "{json}");
     // Threads for an improvement that is not asked for, or none at all: bad input.
     mapf(&["solve", "--improve-threads", "2"]).expect(2, &["--improve-threads 2", "--improve SECONDS"]);
     mapf(&["solve", "--improve", "1", "--improve-threads", "0"]).expect(2, &["--improve-threads"]);

@@ -323,9 +323,11 @@ fn memory_budget_ends_the_search() {
     let largest = node + node / 2;
     for (name, mut solver) in budget_solvers() {
         let threads: u64 = name.rsplit_once(" t").map_or(1, |(_, t)| t.parse().unwrap());
-        // DP-ECBS: an expander per thread; PB-ECBS: one expander, a frozen CAT of the
-        // same size and a low-level search per thread
-        let scratch_of_all = if name.starts_with("pb-ecbs") { (2 + threads) * scratch } else { threads * scratch };
+        // DP-ECBS: an expander per thread; PB-ECBS: one expander (with a second search
+        // and CAT for the children on two or more threads), a frozen CAT of the same
+        // size and a low-level search per thread
+        let pb = (2 + threads + u64::from(threads > 1)) * scratch;
+        let scratch_of_all = if name.starts_with("pb-ecbs") { pb } else { threads * scratch };
         let budget = fixed + scratch_of_all + 40 * node;
         let limits = Budget::unlimited().with_memory(budget).with_time_limit(SAFETY_DEADLINE);
         let report = solver.solve(&instance, &limits);

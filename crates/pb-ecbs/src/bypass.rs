@@ -180,7 +180,8 @@ impl ParallelBypass {
             counter: WindowCounter::new(cells, &problem.instance.goals, params.windows),
             root_batch: params.root_batch.max(1),
             root_cap: params.root_cap,
-            min_yield: params.min_yield,
+            // NaN counts as 0 (never skip).
+            min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
             resolved_in_round: 0,
             counters: PbCounters::default(),

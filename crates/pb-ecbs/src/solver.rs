@@ -59,7 +59,8 @@ pub struct PbConfig {
     /// phase (0: every node with `>= alpha` conflicts runs it, as in the paper). On the
     /// warehouse the first phase adopts 85% and later ones almost never search; on
     /// Shanghai_0_256 the later ones adopt about one candidate in ten and double the
-    /// low-level work of the tail.
+    /// low-level work of the tail. Taken within `[0, 1]` (NaN: 0). Every phase ends with
+    /// a round that adopted nothing, whose searches count too.
     pub min_yield: f64,
 }
 

@@ -58,6 +58,9 @@ fn small_instances() -> impl Strategy<Value = Instance> {
 #[test]
 fn phase_off_is_exactly_serial_ecbs() {
     let mut runner = TestRunner::new(Config { cases: 60, failure_persistence: None, ..Config::default() });
+    // Runs on two threads whose searches outnumber serial ECBS's: the second child's
+    // search ran beside a first child adopted by bypass.
+    let wasted = std::cell::Cell::new(0u32);
     runner
         .run(&small_instances(), |inst| {
             let budget = Budget::unlimited().with_expansions(CAP);
@@ -74,12 +77,15 @@ fn phase_off_is_exactly_serial_ecbs() {
                         prop_assert_eq!(pb.stats.ll_expanded, serial.stats.ll_expanded);
                     } else {
                         prop_assert!(pb.stats.ll_expanded >= serial.stats.ll_expanded);
+                        prop_assert!(pb.stats.ll_searches >= serial.stats.ll_searches);
+                        wasted.set(wasted.get() + u32::from(pb.stats.ll_searches > serial.stats.ll_searches));
                     }
                 }
             }
             Ok(())
         })
         .unwrap();
+    assert!(wasted.get() > 0, "the two children of a split were never planned at once");
 }
 
 #[test]
@@ -148,7 +154,7 @@ fn phases_stop_once_they_stop_paying() {
                 if min_yield == 0.0 {
                     prop_assert_eq!(c.skipped, 0);
                 } else if c.skipped > 0 {
-                    // Every phase but the last adopted all its candidates.
+                    // Skipping starts only after a phase that rejected a candidate.
                     prop_assert!(c.accepted < c.searches, "{:?}", c);
                     skipped += c.skipped;
                     strict += 1;
