@@ -88,6 +88,10 @@ pub struct SolverArgs {
     /// the solver's).
     #[arg(long)]
     root_cap: Option<u64>,
+    /// PB-ECBS's root batch (1: one agent at a time, as serial ECBS; default: the
+    /// solver's).
+    #[arg(long)]
+    root_batch: Option<usize>,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -148,6 +152,9 @@ pub enum Algo {
         /// The root's effort cap as given (`None`: the solver's default; 0: the `ll cap`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         root_cap: Option<u64>,
+        /// The root's batch as given (`None`: the solver's default).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        root_batch: Option<usize>,
     },
 }
 
@@ -161,13 +168,16 @@ impl Algo {
                     .map(String::from)
                     .into()
             }
-            Algo::PbEcbs { threads, alpha, root_cap } => {
+            Algo::PbEcbs { threads, alpha, root_cap, root_batch } => {
                 let mut v: Vec<String> =
                     ["--algo", "pb-ecbs", "--threads", &threads.to_string(), "--alpha", &alpha.to_string()]
                         .map(String::from)
                         .into();
                 if let Some(c) = root_cap {
                     v.extend(["--root-cap".to_string(), c.to_string()]);
+                }
+                if let Some(b) = root_batch {
+                    v.extend(["--root-batch".to_string(), b.to_string()]);
                 }
                 v
             }
@@ -178,9 +188,12 @@ impl Algo {
 impl SolverArgs {
     fn resolve(&self) -> Result<Algo> {
         match self.algo {
-            _ if (self.alpha.is_some() || self.root_cap.is_some()) && self.algo != AlgoName::PbEcbs => {
-                bail!("--alpha and --root-cap are for --algo pb-ecbs")
+            _ if (self.alpha.is_some() || self.root_cap.is_some() || self.root_batch.is_some())
+                && self.algo != AlgoName::PbEcbs =>
+            {
+                bail!("--alpha, --root-cap and --root-batch are for --algo pb-ecbs")
             }
+            _ if self.root_batch == Some(0) => bail!("--root-batch must be at least 1"),
             AlgoName::Ecbs if self.threads != 1 => bail!("--threads is for --algo dp-ecbs; serial ECBS has one"),
             AlgoName::Ecbs => Ok(Algo::Ecbs),
             AlgoName::DpEcbs if self.threads == 0 => bail!("--threads must be at least 1"),
@@ -188,7 +201,7 @@ impl SolverArgs {
             AlgoName::PbEcbs if self.threads == 0 => bail!("--threads must be at least 1"),
             AlgoName::PbEcbs => {
                 let alpha = self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
-                Ok(Algo::PbEcbs { threads: self.threads, alpha, root_cap: self.root_cap })
+                Ok(Algo::PbEcbs { threads: self.threads, alpha, root_cap: self.root_cap, root_batch: self.root_batch })
             }
         }
     }
@@ -290,13 +303,15 @@ impl RunConfig {
                 };
                 Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
             }
-            Algo::PbEcbs { threads, alpha, root_cap } => {
+            Algo::PbEcbs { threads, alpha, root_cap, root_batch } => {
                 let root_effort_cap = match root_cap {
                     None => pb_ecbs::DEFAULT_ROOT_EFFORT_CAP,
                     Some(0) => None,
                     Some(c) => Some(c),
                 };
-                let config = PbConfig { ecbs: self.ecbs(), threads, alpha, root_effort_cap, ..PbConfig::default() };
+                let root_batch = root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH);
+                let config =
+                    PbConfig { ecbs: self.ecbs(), threads, alpha, root_effort_cap, root_batch, ..PbConfig::default() };
                 Box::new(PbEcbs::new(config))
             }
         }
@@ -583,9 +598,22 @@ mod tests {
 
     #[test]
     fn solver_choice_is_checked() {
-        let args =
-            |algo, threads| SolverArgs { algo, threads, distribution: Rule::Random, alpha: None, root_cap: None };
+        let args = |algo, threads| SolverArgs {
+            algo,
+            threads,
+            distribution: Rule::Random,
+            alpha: None,
+            root_cap: None,
+            root_batch: None,
+        };
         assert_eq!(args(AlgoName::Ecbs, 1).resolve().unwrap(), Algo::Ecbs);
+        let serial_root = SolverArgs { root_batch: Some(1), ..args(AlgoName::PbEcbs, 2) };
+        assert_eq!(
+            serial_root.resolve().unwrap(),
+            Algo::PbEcbs { threads: 2, alpha: pb_ecbs::DEFAULT_ALPHA, root_cap: None, root_batch: Some(1) }
+        );
+        assert!(SolverArgs { root_batch: Some(0), ..args(AlgoName::PbEcbs, 2) }.resolve().is_err());
+        assert!(SolverArgs { root_batch: Some(1), ..args(AlgoName::Ecbs, 1) }.resolve().is_err());
         assert!(args(AlgoName::Ecbs, 2).resolve().is_err());
         assert!(args(AlgoName::DpEcbs, 0).resolve().is_err());
         let dp = args(AlgoName::DpEcbs, 2).resolve().unwrap();

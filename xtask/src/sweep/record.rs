@@ -77,6 +77,9 @@ pub struct Params {
     /// PB-ECBS's root effort cap when the experiment gives one (0: the low-level cap).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_cap: Option<u64>,
+    /// PB-ECBS's root batch when the experiment gives one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_batch: Option<usize>,
     /// The low-level effort cap (`None`: unlimited or not applicable).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_cap: Option<u64>,

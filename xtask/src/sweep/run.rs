@@ -273,7 +273,8 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
             distribution: p.distribution.as_deref().and_then(Rule::parse).unwrap_or_default(),
         },
         AlgoKind::PbEcbs => {
-            Algo::PbEcbs { threads: p.threads, alpha: p.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA), root_cap: p.root_cap }
+            let alpha = p.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
+            Algo::PbEcbs { threads: p.threads, alpha, root_cap: p.root_cap, root_batch: p.root_batch }
         }
         AlgoKind::Ecbs | AlgoKind::External => Algo::Ecbs,
     };
@@ -582,9 +583,9 @@ threads = 2
         let args = child_args(&pb.instance, None, &run_config(&e.solvers[1], 3.0));
         assert_eq!(args[..5], ["bench-one", "--corner", "20", "--seed", "0"]);
         assert_eq!(args[args.len() - 6..], ["--algo", "pb-ecbs", "--threads", "2", "--alpha", "8"]);
-        let full_root = SolverSpec { root_cap: Some(0), ..e.solvers[1].clone() };
+        let full_root = SolverSpec { root_cap: Some(0), root_batch: Some(1), ..e.solvers[1].clone() };
         let args = child_args(&pb.instance, None, &run_config(&full_root, 3.0));
-        assert_eq!(args[args.len() - 2..], ["--root-cap", "0"]);
+        assert_eq!(args[args.len() - 4..], ["--root-cap", "0", "--root-batch", "1"]);
         // the child parses it back to the same configuration
         let cli = <crate::Cli as clap::Parser>::try_parse_from(std::iter::once("xtask".to_string()).chain(args));
         let Ok(crate::Cli { command: crate::Command::BenchOne(one) }) = cli else { panic!("does not parse") };

@@ -107,6 +107,10 @@ pub struct SolverSpec {
     /// the solver's).
     #[serde(default)]
     pub root_cap: Option<u64>,
+    /// PB-ECBS's root batch (1: the root planned one agent at a time, as serial ECBS's;
+    /// default: the solver's).
+    #[serde(default)]
+    pub root_batch: Option<usize>,
     /// Low-level effort cap (0 = unlimited; default: the solver's).
     #[serde(default)]
     pub ll_cap: Option<u64>,
@@ -173,6 +177,7 @@ impl SolverSpec {
                 },
             },
             root_cap: self.root_cap,
+            root_batch: self.root_batch,
             improve_s: self.improve_s.filter(|&t| t > 0.0),
             command: self.command.clone(),
         }
@@ -211,8 +216,13 @@ impl SolverSpec {
             let names: Vec<&str> = Rule::ALL.iter().map(|r| r.name()).collect();
             bail!("solver {name}: distribution {d:?} is for dp-ecbs and is one of {}", names.join(", "));
         }
-        if (self.alpha.is_some() || self.root_cap.is_some()) && self.algo != AlgoKind::PbEcbs {
-            bail!("solver {name}: alpha and root_cap are for pb-ecbs");
+        if (self.alpha.is_some() || self.root_cap.is_some() || self.root_batch.is_some())
+            && self.algo != AlgoKind::PbEcbs
+        {
+            bail!("solver {name}: alpha, root_cap and root_batch are for pb-ecbs");
+        }
+        if self.root_batch == Some(0) {
+            bail!("solver {name}: root_batch must be at least 1");
         }
         if let Some(t) = self.improve_s
             && (self.algo == AlgoKind::External || !(t >= 0.0 && t.is_finite()))
@@ -734,7 +744,8 @@ alpha = 4
                 "large",
                 "large-quick",
                 "ll-cap",
-                "pb-root-cap"
+                "pb-root-cap",
+                "pb-shanghai-root"
             ]
         );
     }
