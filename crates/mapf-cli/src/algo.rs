@@ -54,12 +54,13 @@ pub struct Params {
     /// DP-ECBS's distribution rule.
     pub distribution: DistributionArg,
     /// PB-ECBS: parallel bypass runs on nodes with at least this many conflicts.
-    pub alpha: usize,
+    pub alpha: Option<usize>,
     /// PB-ECBS: the root's batch (`>= 1`), its effort cap (0: `ll_cap`'s) and the
-    /// phase's least yield (in `[0, 1]`).
-    pub root_batch: usize,
-    pub root_cap: u64,
-    pub min_yield: f64,
+    /// phase's least yield (in `[0, 1]`). `None`: not given (the solver's defaults); given
+    /// with another algorithm, they are bad input.
+    pub root_batch: Option<usize>,
+    pub root_cap: Option<u64>,
+    pub min_yield: Option<f64>,
     /// Time for improving the solution after the search (zero: none).
     pub improve: Duration,
     /// Threads of the improvement (`>= 1`; `None`: `threads`).
@@ -89,6 +90,17 @@ pub fn build(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
 
 /// The search `algo` with `params`.
 fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
+    if algo != Algo::PbEcbs {
+        let given = [
+            params.alpha.map(|a| format!("--alpha {a}")),
+            params.root_batch.map(|b| format!("--root-batch {b}")),
+            params.root_cap.map(|c| format!("--root-cap {c}")),
+            params.min_yield.map(|y| format!("--min-yield {y}")),
+        ];
+        if let Some(flag) = given.into_iter().flatten().next() {
+            return Err(Failure::input(format!("{flag}: this option is for --algo pb-ecbs only")));
+        }
+    }
     match algo {
         Algo::Ecbs => {
             if params.threads != 1 {
@@ -112,10 +124,10 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
         Algo::PbEcbs => Ok(Box::new(PbEcbs::new(PbConfig {
             ecbs: ecbs_config(params),
             threads: params.threads,
-            alpha: params.alpha,
-            root_batch: params.root_batch,
-            root_effort_cap: (params.root_cap > 0).then_some(params.root_cap),
-            min_yield: params.min_yield,
+            alpha: params.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA),
+            root_batch: params.root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH),
+            root_effort_cap: params.root_cap.map_or(pb_ecbs::DEFAULT_ROOT_EFFORT_CAP, |c| (c > 0).then_some(c)),
+            min_yield: params.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
             ..PbConfig::default()
         }))),
     }
@@ -139,10 +151,10 @@ mod tests {
             threads: 1,
             seed: 3,
             distribution: DistributionArg::Random,
-            alpha: 1,
-            root_batch: 32,
-            root_cap: 4096,
-            min_yield: 0.5,
+            alpha: None,
+            root_batch: None,
+            root_cap: None,
+            min_yield: None,
             improve: Duration::ZERO,
             improve_threads: None,
         }
@@ -173,5 +185,24 @@ mod tests {
         // serial ECBS with a parallel improvement is fine
         let with = Params { improve: Duration::from_secs(1), improve_threads: Some(2), ..params() };
         assert!(build(Algo::Ecbs, &with).is_ok());
+    }
+
+    #[test]
+    fn pb_ecbs_options_are_for_pb_ecbs_only() {
+        for (algo, name) in [(Algo::Ecbs, "ecbs"), (Algo::DpEcbs, "dp-ecbs")] {
+            let cases = [
+                (Params { alpha: Some(4), ..params() }, "--alpha 4"),
+                (Params { root_batch: Some(1), ..params() }, "--root-batch 1"),
+                (Params { root_cap: Some(0), ..params() }, "--root-cap 0"),
+                (Params { min_yield: Some(0.25), ..params() }, "--min-yield 0.25"),
+            ];
+            for (p, flag) in cases {
+                let Err(e) = build(algo, &p) else { panic!("{flag} accepted with {name}") };
+                assert_eq!(e.code, Code::BadInput);
+                assert!(e.error.to_string().contains(flag), "{:#}", e.error);
+            }
+        }
+        let all = Params { alpha: Some(4), root_batch: Some(1), root_cap: Some(0), min_yield: Some(0.0), ..params() };
+        assert_eq!(build(Algo::PbEcbs, &all).unwrap().name(), "pb-ecbs");
     }
 }

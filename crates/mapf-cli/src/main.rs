@@ -24,7 +24,7 @@ struct Cli {
 enum Command {
     /// Solve an instance (the built-in default one without --map) and check the solution
     #[command(after_long_help = exit::HELP)]
-    Solve(solve::SolveArgs),
+    Solve(Box<solve::SolveArgs>),
     /// Check a LaCAM-format solution file against its instance
     #[command(after_long_help = exit::HELP)]
     Validate(validate::ValidateArgs),

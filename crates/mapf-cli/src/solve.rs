@@ -59,27 +59,27 @@ pub struct SolveArgs {
     pub threads: usize,
 
     /// PB-ECBS: run the parallel bypass phase on nodes with at least this many conflicts
-    #[arg(long, value_name = "A", default_value_t = pb_ecbs::DEFAULT_ALPHA)]
-    pub alpha: usize,
+    /// [default: 8]
+    #[arg(long, value_name = "A")]
+    pub alpha: Option<usize>,
 
     /// PB-ECBS: agents planned at once when the root is built, each against the batches
-    /// before its own (1: one by one, as serial ECBS builds it)
-    #[arg(long, value_name = "N", default_value_t = pb_ecbs::DEFAULT_ROOT_BATCH, allow_negative_numbers = true,
-          value_parser = parse_count)]
-    pub root_batch: usize,
+    /// before its own (1: one by one, as serial ECBS builds it) [default: 32]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count)]
+    pub root_batch: Option<usize>,
 
     /// PB-ECBS: the low-level effort cap of the root's searches (0: the --ll-cap value,
     /// as serial ECBS). Smaller is a cheaper root with more conflicts; on Shanghai_0_256,
     /// `--root-batch 1 --root-cap 0` builds a slower root that ECBS's search can finish
-    #[arg(long, value_name = "N", default_value_t = pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0))]
-    pub root_cap: u64,
+    /// [default: 4096]
+    #[arg(long, value_name = "N")]
+    pub root_cap: Option<u64>,
 
     /// PB-ECBS: once a parallel bypass phase adopts fewer than this share of its
     /// candidates, later nodes skip the phase (0: every node with >= --alpha conflicts
-    /// runs it, as in the paper; at most 1)
-    #[arg(long, value_name = "Y", default_value_t = pb_ecbs::DEFAULT_MIN_YIELD, allow_hyphen_values = true,
-          value_parser = parse_share)]
-    pub min_yield: f64,
+    /// runs it, as in the paper; at most 1) [default: 0.5]
+    #[arg(long, value_name = "Y", allow_hyphen_values = true, value_parser = parse_share)]
+    pub min_yield: Option<f64>,
 
     /// DP-ECBS: how the threads share the search (where the children of an expanded node go)
     #[arg(long, value_enum, default_value_t = DistributionArg::Portfolio)]
@@ -402,6 +402,22 @@ pub fn search_budget_bytes(limit_mb: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The PB-ECBS options have no clap default (given with another algorithm they are
+    /// bad input), so their help states the solver's defaults by hand: keep it true.
+    #[test]
+    fn the_help_states_pb_ecbs_defaults() {
+        let help = SolveArgs::augment_args(clap::Command::new("solve")).render_long_help().to_string();
+        let help = help.split_whitespace().collect::<Vec<_>>().join(" ");
+        for default in [
+            pb_ecbs::DEFAULT_ALPHA.to_string(),
+            pb_ecbs::DEFAULT_ROOT_BATCH.to_string(),
+            pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0).to_string(),
+            pb_ecbs::DEFAULT_MIN_YIELD.to_string(),
+        ] {
+            assert!(help.contains(&format!("[default: {default}]")), "no [default: {default}] in {help}");
+        }
+    }
 
     #[test]
     fn parsers_reject_what_the_issue_lists() {
