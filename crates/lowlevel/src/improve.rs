@@ -114,7 +114,11 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
     for (a, p) in paths.iter().enumerate() {
         table.insert(a as u32, p);
     }
-    let mut report = ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() };
+    let mut report = ImproveFigures {
+        soc_before: paths.iter().map(|p| cost(p)).sum(),
+        threads: threads as u64,
+        ..ImproveFigures::default()
+    };
     let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
     let mut round = Round::new(table, threads);
     let per_round = round.size();
@@ -735,7 +739,7 @@ mod tests {
                 assert!(violations.is_empty(), "seed {seed}, {threads} threads: {violations:?}");
                 let after: u64 = paths.iter().map(|p| cost(p)).sum();
                 assert!(after < before, "seed {seed}, {threads} threads, {n} agents: SOC {before} -> {after}");
-                assert_eq!(figures.soc_before, before);
+                assert_eq!((figures.soc_before, figures.threads), (before, threads as u64));
                 assert!(figures.tried <= 300 && figures.kept + figures.clashed <= figures.tried);
                 if threads == 1 {
                     assert_eq!(figures.clashed, 0, "one thread plans every group against the last commit");

@@ -215,9 +215,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
         say(format!(
-            "improved: SOC {} -> {soc} in {:.3} s ({} of {} replanning attempts kept{clashed})",
+            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed})",
             imp.soc_before,
             ms / 1e3,
+            imp.threads,
+            if imp.threads == 1 { "" } else { "s" },
             imp.kept,
             imp.tried
         ));

@@ -145,7 +145,7 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     // Serial ECBS with the improvement on two threads (parallel rounds of groups).
     let par =
         mapf(&["solve", "--improve", "0.5", "--improve-threads", "2", "-o", &s(&improved), "--stats", &s(&stats)]);
-    par.expect(0, &["improved: SOC "]);
+    par.expect(0, &["improved: SOC ", " on 2 threads ("]);
     mapf(&["validate", "--solution", &s(&improved)]).expect(0, &["valid: 100 agents"]);
     assert!(soc(&improved) < soc(&plain), "{} -> {} on two threads", soc(&plain), soc(&improved));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();

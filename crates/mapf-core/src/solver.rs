@@ -253,6 +253,10 @@ pub struct ImproveFigures {
     /// committed before them in the same parallel round (they keep their old paths).
     #[serde(default)]
     pub clashed: u64,
+    /// The threads it ran on (1 also when the OS refused more; 0 in figures from before
+    /// this field).
+    #[serde(default)]
+    pub threads: u64,
 }
 
 #[cfg(test)]
