@@ -17,13 +17,13 @@
 //! [`Improving`] wraps any [`Solver`] to run this on its solution within the budget.
 
 use crate::dist::{DistTable, build_all, table_bytes};
+use crate::per_thread::PerThread;
 use crate::reserve::{DENSE_STATES, Reservations, Safe, ShortestSafe};
 use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 use rayon::prelude::*;
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// Expansions one replanning search may spend.
@@ -191,7 +191,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
             }
         }
     }
-    report.expanded = round.workers.iter_mut().map(|w| w.get_mut().unwrap().search.expanded).sum();
+    report.expanded = round.workers.iter_mut().map(|w| w.search.expanded).sum();
     report
 }
 
@@ -276,7 +276,8 @@ struct Worker {
 /// Every copy then takes the same commits, so all are equal again when the next round
 /// begins, and what a round keeps does not depend on which thread planned which group.
 struct Round {
-    workers: Vec<Mutex<Worker>>,
+    /// One per thread; the first one's table is the plan's between rounds.
+    workers: PerThread<Worker>,
     /// The groups of the next round, pairwise disjoint, at most [`Round::size`].
     groups: Vec<Vec<usize>>,
 }
@@ -305,11 +306,7 @@ const GROUPS_PER_THREAD: usize = 4;
 
 impl Round {
     fn new(table: Reservations, threads: usize) -> Round {
-        let mut workers = Vec::with_capacity(threads);
-        for _ in 1..threads {
-            workers.push(Mutex::new(Worker { table: table.clone(), search: ShortestSafe::new() }));
-        }
-        workers.push(Mutex::new(Worker { table, search: ShortestSafe::new() }));
+        let workers = PerThread::new(threads, || Worker { table: table.clone(), search: ShortestSafe::new() });
         Round { workers, groups: Vec::new() }
     }
 
@@ -324,39 +321,44 @@ impl Round {
 
     /// The plan's table as it is between rounds.
     fn table(&mut self) -> &Reservations {
-        &self.workers[0].get_mut().unwrap().table
+        &self.workers.first_mut().table
     }
 
     /// Replans the groups, commits those that came out cheaper and still fit, and tells
     /// what became of each.
     fn run(&mut self, s: Setting<'_>, paths: &mut [Vec<Cell>], lb: &[u64]) -> Vec<Fate> {
         let Round { workers, groups } = self;
-        let fresh: Vec<Option<Vec<Vec<Cell>>>> = if workers.len() == 1 {
-            let w = workers[0].get_mut().unwrap();
-            groups.iter().map(|g| replan(s, paths, g, lb, w)).collect()
-        } else {
-            let n = workers.len();
-            let shared: &[Vec<Cell>] = paths;
-            groups
-                .par_iter()
-                .with_max_len(1)
-                .map(|g| {
-                    // Each pool thread has its own copy; the lock is never contended.
-                    let mut w = workers[rayon::current_thread_index().unwrap_or(0) % n].lock().unwrap();
-                    replan(s, shared, g, lb, &mut w)
-                })
-                .collect()
-        };
+        if workers.len() == 1 {
+            // The only copy: a cheaper group stays in it as planned (nothing can clash).
+            let w = workers.first_mut();
+            let mut fates = Vec::with_capacity(groups.len());
+            for g in groups.iter() {
+                let fate = match replan(s, paths, g, lb, w, true) {
+                    Some(fresh) => {
+                        for (&a, p) in g.iter().zip(fresh) {
+                            paths[a] = p;
+                        }
+                        Fate::Kept
+                    }
+                    None => Fate::NotCheaper,
+                };
+                fates.push(fate);
+            }
+            return fates;
+        }
+        let shared: &[Vec<Cell>] = paths;
+        let fresh: Vec<Option<Vec<Vec<Cell>>>> =
+            groups.par_iter().with_max_len(1).map(|g| replan(s, shared, g, lb, &mut workers.mine(), false)).collect();
         let mut kept = Vec::with_capacity(groups.len());
         for (members, fresh) in groups.iter().zip(fresh) {
             let Some(fresh) = fresh else {
                 kept.push(Fate::NotCheaper);
                 continue;
             };
-            let ok = commit(&mut workers[0].get_mut().unwrap().table, paths, members, &fresh);
+            let ok = commit(&mut workers.first_mut().table, paths, members, &fresh);
             if ok {
-                for w in &mut workers[1..] {
-                    swap_in(&mut w.get_mut().unwrap().table, paths, members, &fresh);
+                for w in workers.iter_mut().skip(1) {
+                    swap_in(&mut w.table, paths, members, &fresh);
                 }
                 for (&a, p) in members.iter().zip(fresh) {
                     paths[a] = p;
@@ -407,13 +409,15 @@ fn swap_in(table: &mut Reservations, paths: &[Vec<Cell>], members: &[usize], fre
 }
 
 /// Replans `members` in order against everyone else in the worker's table. Returns the
-/// new paths if their costs sum to less than the old ones'. The table is left as it was.
+/// new paths if their costs sum to less than the old ones'. The table is left as it was,
+/// except that with `keep` it holds the new paths when they are returned.
 fn replan(
     s: Setting<'_>,
     paths: &[Vec<Cell>],
     members: &[usize],
     lb: &[u64],
     worker: &mut Worker,
+    keep: bool,
 ) -> Option<Vec<Vec<Cell>>> {
     let Worker { table, search } = worker;
     let old_sum: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
@@ -442,6 +446,9 @@ fn replan(
                 break;
             }
         }
+    }
+    if ok && keep {
+        return Some(fresh);
     }
     for (&a, p) in members.iter().zip(&fresh) {
         table.remove(a as u32, p);

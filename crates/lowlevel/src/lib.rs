@@ -8,6 +8,7 @@ pub mod constraints;
 pub mod dist;
 pub mod focal;
 pub mod improve;
+pub mod per_thread;
 pub mod reserve;
 
 pub use batch::plan_in_batches;
@@ -16,4 +17,5 @@ pub use constraints::{Constraint, ConstraintSet};
 pub use dist::{DistTable, UNREACHABLE, build_all, table_bytes};
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
 pub use improve::{ImproveConfig, Improving, improve};
+pub use per_thread::PerThread;
 pub use reserve::{Reservations, Safe, ShortestSafe};

@@ -495,6 +495,34 @@ mod tests {
         Grid::from_mask(w, h, &free)
     }
 
+    /// Up to `count` agents with random endpoints (no cell a start or goal twice), each
+    /// planned against those before it with arrival by `limit`, in a table with a dense
+    /// part of `window` steps; those without such a path are left out.
+    fn plan_others(
+        grid: &Grid,
+        rand: &mut impl FnMut(u64) -> u32,
+        count: u32,
+        window: usize,
+        limit: u32,
+    ) -> (Reservations, Vec<Vec<Cell>>) {
+        let cells = grid.num_cells() as u64;
+        let mut table = Reservations::new(grid.num_cells(), window);
+        let mut search = ShortestSafe::new();
+        let (mut used, mut paths): (Vec<Cell>, Vec<Vec<Cell>>) = (Vec::new(), Vec::new());
+        for _ in 0..count {
+            let (s, g) = (Cell(rand(cells)), Cell(rand(cells)));
+            if used.contains(&s) || used.contains(&g) {
+                continue;
+            }
+            if let Safe::Path(p) = search.search(grid, &DistTable::bfs(grid, g), (s, g), &table, limit, 100_000) {
+                table.insert(paths.len() as u32, &p);
+                used.extend([s, g]);
+                paths.push(p);
+            }
+        }
+        (table, paths)
+    }
+
     #[test]
     fn admits_agrees_with_the_validator() {
         use mapf_core::{Instance, Solution, validate::validate};
@@ -507,24 +535,12 @@ mod tests {
             if cells.len() < 4 {
                 continue;
             }
-            // A valid plan of others (each planned against those before it), then one
-            // more agent on a random walk that ends with a shortest way to its goal.
-            let mut table = Reservations::new(grid.num_cells(), case % 4);
-            let mut search = ShortestSafe::new();
-            let (mut starts, mut goals, mut paths) = (Vec::new(), Vec::new(), Vec::new());
-            for a in 0..1 + rand(4) {
-                let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
-                if starts.contains(&s) || goals.contains(&g) {
-                    continue;
-                }
-                let dist = DistTable::bfs(&grid, g);
-                if let Safe::Path(p) = search.search(&grid, &dist, (s, g), &table, 30, 100_000) {
-                    table.insert(a, &p);
-                    starts.push(s);
-                    goals.push(g);
-                    paths.push(p);
-                }
-            }
+            // A valid plan of others, then one more agent on a random walk that ends with
+            // a shortest way to its goal.
+            let count = 1 + rand(4);
+            let (table, mut paths) = plan_others(&grid, &mut rand, count, case % 4, 30);
+            let mut starts: Vec<Cell> = paths.iter().map(|p| p[0]).collect();
+            let mut goals: Vec<Cell> = paths.iter().map(|p| *p.last().unwrap()).collect();
             let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
             let dist = DistTable::bfs(&grid, g);
             if starts.contains(&s) || goals.contains(&g) || dist.get(s) == UNREACHABLE {
@@ -590,22 +606,9 @@ mod tests {
             if cells.len() < 3 {
                 continue;
             }
-            // Others planned one by one against those before them (window 0 to 4: the
-            // dense part covers none, some or all of the paths).
-            let mut table = Reservations::new(grid.num_cells(), case % 5);
-            let mut search = ShortestSafe::new();
-            let mut used: Vec<Cell> = Vec::new();
-            for a in 0..rand(4) {
-                let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
-                if used.contains(&s) || used.contains(&g) {
-                    continue;
-                }
-                let dist = DistTable::bfs(&grid, g);
-                if let Safe::Path(p) = search.search(&grid, &dist, (s, g), &table, 40, 100_000) {
-                    table.insert(a, &p);
-                    used.extend([s, g]);
-                }
-            }
+            // Others (window 0 to 4: the dense part covers none, some or all of the paths).
+            let count = rand(4);
+            let (table, _) = plan_others(&grid, &mut rand, count, case % 5, 40);
             let (s, g) = (cells[rand(cells.len() as u64) as usize], cells[rand(cells.len() as u64) as usize]);
             let dist = DistTable::bfs(&grid, g);
             if dist.get(s) == UNREACHABLE {

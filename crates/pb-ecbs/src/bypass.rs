@@ -13,10 +13,10 @@ use crate::select::Selector;
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
 use lowlevel::{
-    Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, Query, SyncedCat, plan_in_batches, threshold_of,
+    Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches,
+    threshold_of,
 };
 use mapf_core::{Budget, Cell, Stop};
-use parking_lot::Mutex;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -70,10 +70,8 @@ struct Worker {
 }
 
 /// Plans `agent` under `constraints` against `cat` on the calling thread's scratch.
-/// Inside the pool each thread has its own scratch, so the lock is never contended;
-/// outside any pool (index `None`) everything runs on slot 0.
 fn plan_on_worker(
-    workers: &[Mutex<Worker>],
+    workers: &PerThread<Worker>,
     p: &Problem,
     agent: usize,
     constraints: &[Constraint],
@@ -81,7 +79,7 @@ fn plan_on_worker(
     effort_cap: Option<u64>,
     budget: &Budget,
 ) -> Result<Found, Failure> {
-    let mut w = workers[rayon::current_thread_index().unwrap_or(0) % workers.len()].lock();
+    let mut w = workers.mine();
     let Worker { search, cons } = &mut *w;
     cons.reset(p.instance.goals[agent], constraints.iter().copied());
     let q = Query {
@@ -99,8 +97,8 @@ fn plan_on_worker(
 }
 
 /// Bytes held by the workers' low-level scratch.
-fn workers_bytes(workers: &[Mutex<Worker>]) -> u64 {
-    workers.iter().map(|w| w.lock().search.bytes() as u64).sum()
+fn workers_bytes(workers: &PerThread<Worker>) -> u64 {
+    workers.each().map(|w| w.search.bytes() as u64).sum()
 }
 
 fn same(a: &SharedPath, b: &SharedPath) -> bool {
@@ -139,7 +137,7 @@ pub struct PhaseParams {
 pub struct ParallelBypass {
     problem: Arc<Problem>,
     alpha: usize,
-    workers: Vec<Mutex<Worker>>,
+    workers: PerThread<Worker>,
     /// The frozen CAT of a round: the node's paths except the picked agents'.
     cat: SyncedCat<SharedPath>,
     /// Stands for a masked agent in the frozen CAT (an empty path adds nothing).
@@ -171,7 +169,7 @@ impl ParallelBypass {
         let cells = problem.instance.grid.num_cells();
         ParallelBypass {
             alpha: params.alpha.max(1),
-            workers: (0..params.threads.max(1)).map(|_| Mutex::new(Worker::default())).collect(),
+            workers: PerThread::new(params.threads, Worker::default),
             cat: SyncedCat::new(cells),
             empty: Arc::from(Vec::<Cell>::new()),
             view: Vec::with_capacity(n),
@@ -225,8 +223,8 @@ impl ParallelBypass {
     /// Low-level expansions and generations of the phase's searches.
     pub fn ll_counters(&self) -> lowlevel::Counters {
         let mut total = lowlevel::Counters::default();
-        for w in &self.workers {
-            let c = w.lock().search.counters;
+        for w in self.workers.each() {
+            let c = w.search.counters;
             total.expanded += c.expanded;
             total.generated += c.generated;
         }
