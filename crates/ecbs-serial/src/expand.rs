@@ -232,27 +232,25 @@ impl Expander {
         let threshold = threshold_of(self.problem.w, lb_min);
         let mut children = Vec::with_capacity(2);
         let branches = conflict.branches();
-        // The second child's search, run beside the first's.
-        let mut ahead = None;
+        // With a second scratch, both children's searches run at once, up front.
+        let mut ahead = [None, None];
         if let Some((join, second)) = self.second.as_mut() {
             let p = &*self.problem;
             let ([(a0, c0), (a1, c1)], cap) = (branches, self.effort_cap);
             let main = &mut self.main;
             main.prepare(p, &node, a0, c0);
             second.prepare(p, &node, a1, c1);
-            let (mut r0, mut r1) = (None, None);
-            join(&mut || r0 = Some(main.plan(p, a0 as usize, None, cap, budget)), &mut || {
-                r1 = Some(second.plan(p, a1 as usize, None, cap, budget))
+            let [r0, r1] = &mut ahead;
+            join(&mut || *r0 = Some(main.plan(p, a0 as usize, None, cap, budget)), &mut || {
+                *r1 = Some(second.plan(p, a1 as usize, None, cap, budget))
             });
             self.counters.ll_searches += 2;
-            let ran = "join runs both tasks";
-            ahead = Some((r0.expect(ran), r1.expect(ran)));
         }
         for (i, (agent, constraint)) in branches.into_iter().enumerate() {
             let link = Arc::new(ConstraintLink { agent, constraint, parent: node.constraints.clone() });
             let a = agent as usize;
-            let planned = match ahead.as_mut() {
-                Some((r0, r1)) => std::mem::replace(if i == 0 { r0 } else { r1 }, Err(Failure::NoPath)),
+            let planned = match ahead[i].take() {
+                Some(r) => r,
                 None => {
                     self.main.prepare(&self.problem, &node, agent, constraint);
                     self.plan(a, None, budget)
@@ -263,9 +261,10 @@ impl Expander {
                 Err(Failure::NoPath) => continue,
                 Err(Failure::Stopped(s)) => return Err(s),
             };
-            // The CAT this child's path was planned against (the node's other agents).
-            let cat = match (&self.second, ahead.is_some() && i == 1) {
-                (Some((_, second)), true) => second.cat.cat(),
+            // The CAT this child's path was planned against (the node's other agents):
+            // the second scratch's for the second child when there is one.
+            let cat = match &self.second {
+                Some((_, second)) if i == 1 => second.cat.cat(),
                 _ => self.main.cat.cat(),
             };
             let new_path: SharedPath = found.path.into();
