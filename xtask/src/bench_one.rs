@@ -310,8 +310,9 @@ impl RunConfig {
                     Some(c) => Some(c),
                 };
                 let root_batch = root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH);
-                let config =
-                    PbConfig { ecbs: self.ecbs(), threads, alpha, root_effort_cap, root_batch, ..PbConfig::default() };
+                // PB-ECBS's own low-level order, as `mapf solve --algo pb-ecbs` has it
+                let ecbs = EcbsConfig { ll_greed: pb_ecbs::DEFAULT_GREED, ..self.ecbs() };
+                let config = PbConfig { ecbs, threads, alpha, root_effort_cap, root_batch, ..PbConfig::default() };
                 Box::new(PbEcbs::new(config))
             }
         }

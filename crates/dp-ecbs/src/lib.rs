@@ -116,7 +116,7 @@ impl Solver for DpEcbs {
             Some(o) => o,
             None => {
                 let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w));
+                let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
                 let shared = Shared::new(threads);
                 let rule = cfg.distribution;

@@ -50,6 +50,7 @@ fn paths(grid: &Grid, k: usize) -> (Vec<Vec<Cell>>, Vec<Cell>) {
                 w: 1.0,
                 budget: None,
                 effort_cap: None,
+                greed: 0,
             };
             search.search(&q).expect("the largest component is connected").path
         })

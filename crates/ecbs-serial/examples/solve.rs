@@ -25,7 +25,7 @@ fn main() {
     };
     let secs = env("MAPF_SECONDS").map_or(60, |s| s.parse().unwrap());
     let ll_effort_cap = cap.or(EcbsConfig::default().ll_effort_cap);
-    let mut s = Ecbs::new(EcbsConfig { w: 2.0, bypass, ll_effort_cap, choice });
+    let mut s = Ecbs::new(EcbsConfig { w: 2.0, bypass, ll_effort_cap, choice, ..EcbsConfig::default() });
     let r = s.solve(&inst, &Budget::unlimited().with_time_limit(Duration::from_secs(secs)));
     if let Some(sol) = r.outcome.solution() {
         let v = mapf_core::validate::validate(&inst, sol);

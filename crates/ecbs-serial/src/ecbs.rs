@@ -25,6 +25,9 @@ pub struct EcbsConfig {
     pub ll_effort_cap: Option<u64>,
     /// Which conflict a split takes (default: the earliest).
     pub choice: ConflictChoice,
+    /// The low level's FOCAL order among nodes of equal conflicts
+    /// ([`lowlevel::Query::greed`]; default 0: by `f`, as ECBS has it).
+    pub ll_greed: u32,
 }
 
 /// The default [`EcbsConfig::ll_effort_cap`]. Measured by the `ll-cap` sweep
@@ -42,6 +45,7 @@ impl Default for EcbsConfig {
             bypass: true,
             ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP),
             choice: ConflictChoice::Earliest,
+            ll_greed: 0,
         }
     }
 }
@@ -108,7 +112,7 @@ impl Solver for Ecbs {
             Some(o) => o,
             None => {
                 let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), self.config.w));
+                let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
                 let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
                 ex.choice = self.config.choice;

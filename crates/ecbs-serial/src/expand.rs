@@ -20,6 +20,9 @@ pub struct Problem {
     pub instance: Instance,
     pub dist: Vec<DistTable>,
     pub w: f64,
+    /// [`lowlevel::Query::greed`] of every low-level search (0 unless
+    /// [`Problem::with_greed`] says otherwise).
+    pub greed: u32,
     /// The bytes of `dist`.
     fixed_bytes: u64,
 }
@@ -29,7 +32,13 @@ impl Problem {
     pub fn new(instance: Instance, w: f64) -> Problem {
         let dist = build_all(&instance.grid, &instance.goals);
         let fixed_bytes = dist.iter().map(|d| d.bytes() as u64).sum();
-        Problem { instance, dist, w, fixed_bytes }
+        Problem { instance, dist, w, greed: 0, fixed_bytes }
+    }
+
+    /// The same problem with the low level's FOCAL order set to `greed`.
+    pub fn with_greed(mut self, greed: u32) -> Problem {
+        self.greed = greed;
+        self
     }
 
     pub fn agents(&self) -> usize {
@@ -112,6 +121,7 @@ impl Scratch {
             w: p.w,
             budget: Some(budget),
             effort_cap,
+            greed: p.greed,
         };
         self.search.search(&q)
     }

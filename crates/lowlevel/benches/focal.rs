@@ -40,6 +40,7 @@ fn query<'a>(s: &'a Setup, cons: &'a ConstraintSet, cat: &'a Cat, w: f64, cap: O
         w,
         budget: None,
         effort_cap: cap,
+        greed: 0,
     }
 }
 
@@ -71,6 +72,7 @@ fn setup() -> Setup {
                 w: 1.0,
                 budget: None,
                 effort_cap: None,
+                greed: 0,
             };
             search.search(&q).expect("the largest component is connected").path
         })

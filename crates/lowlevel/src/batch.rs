@@ -5,31 +5,34 @@ use crate::cat::Cat;
 use crate::focal::{Failure, Found};
 use rayon::prelude::*;
 
-/// Plans agents `0..n` in consecutive batches of `batch` (at least 1): every agent of a
-/// batch against the paths of all batches before it, through one CAT that is frozen
-/// while the batch's searches run in parallel on the current rayon pool and then takes
-/// the batch's paths. Agents of one batch do not see each other. The batches depend on
-/// `batch` only, not on the thread count, so neither does the result; `batch = 1` is
-/// the serial root (each agent sees every agent before it).
+/// Plans the agents in `order` (a permutation of `0..n`) in consecutive batches of
+/// `batch` (at least 1): every agent of a batch against the paths of all batches before
+/// it, through one CAT that is frozen while the batch's searches run in parallel on the
+/// current rayon pool and then takes the batch's paths. Agents of one batch do not see
+/// each other. The batches depend on `order` and `batch` only, not on the thread count,
+/// so neither does the result; `batch = 1` with `order = 0..n` is serial ECBS's root
+/// (each agent sees every agent before it).
 ///
 /// `plan(a, cat)` plans agent `a`; `after_batch(cat, paths_so_far)` runs after each
-/// batch (a budget check) and may stop the run. The first failure in agent order is
-/// returned.
+/// batch (a budget check) and may stop the run. The paths come back indexed by agent;
+/// the first failure in `order` is returned.
+///
+/// # Panics
+/// If `order` is not a permutation of `0..order.len()`.
 pub fn plan_in_batches(
-    n: usize,
+    order: &[usize],
     cells: usize,
     batch: usize,
     plan: impl Fn(usize, &Cat) -> Result<Found, Failure> + Sync,
     mut after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
 ) -> Result<Vec<Found>, Failure> {
+    let n = order.len();
     let batch = batch.max(1);
     let mut cat = Cat::new(cells);
     let mut out: Vec<Found> = Vec::with_capacity(n);
-    for lo in (0..n).step_by(batch) {
-        let hi = (lo + batch).min(n);
+    for chunk in order.chunks(batch) {
         let frozen = &cat;
-        let found: Vec<Result<Found, Failure>> =
-            (lo..hi).into_par_iter().with_max_len(1).map(|a| plan(a, frozen)).collect();
+        let found: Vec<Result<Found, Failure>> = chunk.par_iter().with_max_len(1).map(|&a| plan(a, frozen)).collect();
         for f in found {
             let f = f?;
             cat.add_path(&f.path);
@@ -37,7 +40,13 @@ pub fn plan_in_batches(
         }
         after_batch(&cat, &out)?;
     }
-    Ok(out)
+    // back from planning order to agent order
+    let mut slots: Vec<Option<Found>> = (0..n).map(|_| None).collect();
+    for (&a, f) in order.iter().zip(out) {
+        assert!(slots[a].is_none(), "agent {a} twice in the planning order");
+        slots[a] = Some(f);
+    }
+    Ok(slots.into_iter().map(|f| f.expect("the planning order is a permutation")).collect())
 }
 
 #[cfg(test)]
@@ -56,6 +65,8 @@ mod tests {
         starts: Vec<Cell>,
         goals: Vec<Cell>,
         dist: Vec<DistTable>,
+        /// The planning order.
+        order: Vec<usize>,
     }
 
     impl Setup {
@@ -63,14 +74,24 @@ mod tests {
             let grid = random_map(16, 16, 0.2, 3).unwrap();
             let (starts, goals) = random_agents(&grid, AGENTS, 3).unwrap();
             let dist = build_all(&grid, &goals);
-            Setup { grid, starts, goals, dist }
+            Setup { grid, starts, goals, dist, order: (0..AGENTS).collect() }
         }
 
         fn plan(&self, search: &mut FocalSearch, a: usize, cat: &Cat) -> Result<Found, Failure> {
             let cons = ConstraintSet::new(self.goals[a], []);
             let (grid, dist, start, goal) = (&self.grid, &self.dist[a], self.starts[a], self.goals[a]);
-            let q =
-                Query { grid, dist, start, goal, constraints: &cons, cat, w: 2.0, budget: None, effort_cap: Some(512) };
+            let q = Query {
+                grid,
+                dist,
+                start,
+                goal,
+                constraints: &cons,
+                cat,
+                w: 2.0,
+                budget: None,
+                effort_cap: Some(512),
+                greed: 0,
+            };
             search.search(&q)
         }
 
@@ -84,7 +105,7 @@ mod tests {
             let mut batches = 0;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let out = pool.install(|| {
-                plan_in_batches(AGENTS, self.grid.num_cells(), batch, plan, |cat, done| {
+                plan_in_batches(&self.order, self.grid.num_cells(), batch, plan, |cat, done| {
                     batches += 1;
                     assert_eq!(cat.len(), done.len(), "the CAT holds every path planned so far");
                     Ok(())
@@ -120,5 +141,25 @@ mod tests {
         }
         assert_eq!(s.plan_all(1, 2), serial);
         assert_ne!(s.plan_all(32, 2), serial, "one batch of all agents sees no one: some path differs");
+    }
+
+    #[test]
+    fn paths_come_back_by_agent_whatever_the_order() {
+        let mut s = Setup::new();
+        s.order = (0..AGENTS).rev().collect();
+        let mut search = FocalSearch::new();
+        let mut cat = Cat::new(s.grid.num_cells());
+        let mut serial = vec![None; AGENTS];
+        for &a in &s.order {
+            let f = s.plan(&mut search, a, &cat).unwrap();
+            cat.add_path(&f.path);
+            serial[a] = Some(f);
+        }
+        let serial: Vec<Found> = serial.into_iter().map(Option::unwrap).collect();
+        // plan_all checks that path a runs from start a to goal a
+        assert_eq!(s.plan_all(1, 2), serial);
+        assert_eq!(s.plan_all(4, 1), s.plan_all(4, 3));
+        s.order = (0..AGENTS).collect();
+        assert_ne!(s.plan_all(1, 2), serial, "the order changes who avoids whom: some path differs");
     }
 }

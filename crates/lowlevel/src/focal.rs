@@ -6,7 +6,8 @@
 //! arena: OPEN as buckets by `f` (the heuristic is consistent, so a child's `f` is never
 //! below its parent's and `f_min` only rises: it is a pointer moving up over buckets, with
 //! closed nodes dropped lazily), and FOCAL as a heap by `(conflicts, f, deeper first,
-//! id)` packed into one `u128`. The buckets above `w * f_min` are the nodes not yet
+//! id)` packed into one `u128` (or, with [`Query::greed`], by conflicts and then a
+//! weighted `f` that prefers depth). The buckets above `w * f_min` are the nodes not yet
 //! admitted to FOCAL: when `f_min` rises, the newly admissible buckets are walked once
 //! and their open nodes pushed to FOCAL; nothing is re-sorted.
 //! The search returns a path of cost `<= w * f_min` and `f_min` itself, a lower bound on
@@ -41,6 +42,15 @@ pub struct Query<'a> {
     /// makes the search expand every conflict-free state with `f <= w * f_min`
     /// (millions on a large map). The cost bound and `f_min` stay exact.
     pub effort_cap: Option<u64>,
+    /// How FOCAL orders nodes of equal conflicts. `0`: by `f`, then deeper first (plain
+    /// ECBS). `k >= 1`: by `k * f - t = (k - 1) * g + k * h`, i.e. weighted A*
+    /// `g + k / (k - 1) * h` (`k = 1`: by `h` alone), then deeper first. Any order inside
+    /// FOCAL keeps the cost bound and the exact `f_min`. A small weight (`k = 33`: `1.03`)
+    /// makes a search that cannot reach the goal without a conflict dive towards it
+    /// instead of widening over every conflict-free state of low `f` first: at warehouse
+    /// 4000 agents most of PB-ECBS's searches that ran into the A* backstop
+    /// reached the goal early instead (docs/pb-ecbs.md, "Greed").
+    pub greed: u32,
 }
 
 /// A path found by the search.
@@ -109,8 +119,9 @@ fn pack(major: u32, minor: u32, t: u32, id: u32) -> u128 {
 }
 
 #[inline]
-fn focal_key(n: &Node, id: u32) -> u128 {
-    pack(n.conflicts, n.f, n.t, id)
+fn focal_key(n: &Node, id: u32, greed: u32) -> u128 {
+    let minor = if greed == 0 { n.f } else { (greed as u64 * n.f as u64 - n.t as u64).min(u32::MAX as u64) as u32 };
+    pack(n.conflicts, minor, n.t, id)
 }
 
 #[inline]
@@ -156,6 +167,8 @@ pub struct FocalSearch {
     /// Open nodes in A* order, built when a search passes `8 * effort_cap` expansions.
     astar: BinaryHeap<Reverse<u128>>,
     astar_mode: bool,
+    /// [`Query::greed`] of the current search.
+    greed: u32,
     goal_visits: Vec<u32>,
     /// Totals over every search run with this object.
     pub counters: Counters,
@@ -215,7 +228,7 @@ impl FocalSearch {
             self.astar.push(Reverse(astar_key(&node, id)));
         } else if node.f <= threshold {
             self.nodes[id as usize].in_focal = true;
-            self.focal.push(Reverse(focal_key(&node, id)));
+            self.focal.push(Reverse(focal_key(&node, id, self.greed)));
         }
         self.counters.generated += 1;
         id
@@ -242,12 +255,13 @@ impl FocalSearch {
     fn admit(&mut self, old: u32, new: u32) {
         let from = (old.saturating_add(1).max(self.f_base) - self.f_base) as usize;
         let to = ((new.max(self.f_base) - self.f_base) as usize + 1).min(self.used);
+        let greed = self.greed;
         for b in from..to {
             for &id in &self.buckets[b] {
                 let n = &mut self.nodes[id as usize];
                 if !n.closed && !n.in_focal {
                     n.in_focal = true;
-                    self.focal.push(Reverse(focal_key(n, id)));
+                    self.focal.push(Reverse(focal_key(n, id, greed)));
                 }
             }
         }
@@ -277,6 +291,7 @@ impl FocalSearch {
             return Err(Failure::NoPath);
         }
         self.reset(h0, q.grid.num_cells(), max_t);
+        self.greed = q.greed;
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
         let root = Node {
@@ -400,7 +415,7 @@ impl FocalSearch {
                     if self.astar_mode {
                         self.astar.push(Reverse(astar_key(o, old)));
                     } else if o.in_focal {
-                        self.focal.push(Reverse(focal_key(o, old)));
+                        self.focal.push(Reverse(focal_key(o, old, self.greed)));
                     }
                 } else {
                     let n = Node {
@@ -529,6 +544,7 @@ mod tests {
             w,
             budget: None,
             effort_cap: None,
+            greed: 0,
         }
     }
 

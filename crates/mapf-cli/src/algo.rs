@@ -8,7 +8,7 @@ use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig};
 use lowlevel::{ImproveConfig, Improving};
 use mapf_core::Solver;
-use pb_ecbs::{PbConfig, PbEcbs};
+use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use std::time::Duration;
 
 /// The solvers `--algo` accepts.
@@ -39,6 +39,16 @@ pub enum DistributionArg {
     Portfolio,
 }
 
+/// The order in which PB-ECBS's root plans the agents (`--root-order`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RootOrderArg {
+    /// By index, as serial ECBS
+    Index,
+    /// Shortest start-goal distance first: agents that arrive early are seen by those
+    /// that pass their goals later
+    Shortest,
+}
+
 /// The solver parameters of `mapf solve`, already range-checked by the parser.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -61,6 +71,11 @@ pub struct Params {
     pub root_batch: Option<usize>,
     pub root_cap: Option<u64>,
     pub min_yield: Option<f64>,
+    /// PB-ECBS: the root's planning order (`None`: the solver's default).
+    pub root_order: Option<RootOrderArg>,
+    /// The low level's FOCAL order (`None`: the solver's default: 0 for ECBS and
+    /// DP-ECBS, [`pb_ecbs::DEFAULT_GREED`] for PB-ECBS).
+    pub ll_greed: Option<u32>,
     /// Time for improving the solution after the search (zero: none).
     pub improve: Duration,
     /// Threads of the improvement (`>= 1`; `None`: `threads`).
@@ -96,6 +111,9 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             params.root_batch.map(|b| format!("--root-batch {b}")),
             params.root_cap.map(|c| format!("--root-cap {c}")),
             params.min_yield.map(|y| format!("--min-yield {y}")),
+            params
+                .root_order
+                .map(|o| format!("--root-order {}", o.to_possible_value().expect("no skipped variants").get_name())),
         ];
         if let Some(flag) = given.into_iter().flatten().next() {
             return Err(Failure::input(format!("{flag}: this option is for --algo pb-ecbs only")));
@@ -110,7 +128,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
                     params.threads
                 )));
             }
-            Ok(Box::new(Ecbs::new(ecbs_config(params))))
+            Ok(Box::new(Ecbs::new(ecbs_config(params, 0))))
         }
         Algo::DpEcbs => {
             let distribution = match params.distribution {
@@ -119,23 +137,32 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
                 DistributionArg::Leader => Distribution::Leader,
                 DistributionArg::Portfolio => Distribution::Portfolio,
             };
-            Ok(Box::new(DpEcbs::new(DpConfig { ecbs: ecbs_config(params), threads: params.threads, distribution })))
+            let ecbs = ecbs_config(params, 0);
+            Ok(Box::new(DpEcbs::new(DpConfig { ecbs, threads: params.threads, distribution })))
         }
         Algo::PbEcbs => Ok(Box::new(PbEcbs::new(PbConfig {
-            ecbs: ecbs_config(params),
+            ecbs: ecbs_config(params, pb_ecbs::DEFAULT_GREED),
             threads: params.threads,
             alpha: params.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA),
             root_batch: params.root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH),
             root_effort_cap: params.root_cap.map_or(pb_ecbs::DEFAULT_ROOT_EFFORT_CAP, |c| (c > 0).then_some(c)),
             min_yield: params.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
+            root_order: match params.root_order {
+                None => pb_ecbs::DEFAULT_ROOT_ORDER,
+                Some(RootOrderArg::Index) => RootOrder::Index,
+                Some(RootOrderArg::Shortest) => RootOrder::Shortest,
+            },
             ..PbConfig::default()
         }))),
     }
 }
 
-fn ecbs_config(params: &Params) -> EcbsConfig {
+/// The ECBS part of a solver's configuration; `greed` is the solver's default
+/// `--ll-greed`.
+fn ecbs_config(params: &Params, greed: u32) -> EcbsConfig {
     let ll_effort_cap = (params.ll_cap > 0).then_some(params.ll_cap);
-    EcbsConfig { w: params.w, bypass: params.bypass, ll_effort_cap, ..EcbsConfig::default() }
+    let ll_greed = params.ll_greed.unwrap_or(greed);
+    EcbsConfig { w: params.w, bypass: params.bypass, ll_effort_cap, ll_greed, ..EcbsConfig::default() }
 }
 
 #[cfg(test)]
@@ -155,6 +182,8 @@ mod tests {
             root_batch: None,
             root_cap: None,
             min_yield: None,
+            root_order: None,
+            ll_greed: None,
             improve: Duration::ZERO,
             improve_threads: None,
         }
@@ -195,6 +224,7 @@ mod tests {
                 (Params { root_batch: Some(1), ..params() }, "--root-batch 1"),
                 (Params { root_cap: Some(0), ..params() }, "--root-cap 0"),
                 (Params { min_yield: Some(0.25), ..params() }, "--min-yield 0.25"),
+                (Params { root_order: Some(RootOrderArg::Index), ..params() }, "--root-order index"),
             ];
             for (p, flag) in cases {
                 let Err(e) = build(algo, &p) else { panic!("{flag} accepted with {name}") };
@@ -202,7 +232,35 @@ mod tests {
                 assert!(e.error.to_string().contains(flag), "{:#}", e.error);
             }
         }
-        let all = Params { alpha: Some(4), root_batch: Some(1), root_cap: Some(0), min_yield: Some(0.0), ..params() };
+        let all = Params {
+            alpha: Some(4),
+            root_batch: Some(1),
+            root_cap: Some(0),
+            min_yield: Some(0.0),
+            root_order: Some(RootOrderArg::Index),
+            ..params()
+        };
         assert_eq!(build(Algo::PbEcbs, &all).unwrap().name(), "pb-ecbs");
+    }
+
+    /// `--ll-greed` applies to every solver; without it each keeps its own default.
+    #[test]
+    fn ll_greed_defaults_per_solver_and_applies_to_all() {
+        let greed = |algo, ll_greed| {
+            let p = Params { threads: 2, ll_greed, ..params() };
+            let p = if algo == Algo::Ecbs { Params { threads: 1, ..p } } else { p };
+            match algo {
+                Algo::Ecbs => ecbs_config(&p, 0).ll_greed,
+                Algo::DpEcbs => ecbs_config(&p, 0).ll_greed,
+                Algo::PbEcbs => ecbs_config(&p, pb_ecbs::DEFAULT_GREED).ll_greed,
+            }
+        };
+        assert_eq!(greed(Algo::Ecbs, None), 0);
+        assert_eq!(greed(Algo::PbEcbs, None), pb_ecbs::DEFAULT_GREED);
+        for algo in [Algo::Ecbs, Algo::DpEcbs, Algo::PbEcbs] {
+            assert_eq!(greed(algo, Some(5)), 5);
+            let p = Params { ll_greed: Some(5), threads: if algo == Algo::Ecbs { 1 } else { 2 }, ..params() };
+            assert!(build(algo, &p).is_ok());
+        }
     }
 }

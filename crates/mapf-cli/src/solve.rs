@@ -2,7 +2,7 @@
 //! returned solution with the independent validator (design.md section 1), then report
 //! on stderr and write the LaCAM-format solution file and the stats JSON.
 
-use crate::algo::{self, Algo, DistributionArg, Params};
+use crate::algo::{self, Algo, DistributionArg, Params, RootOrderArg};
 use crate::exit::{CliResult, Code, Failure, WithCode};
 use crate::load::{self, Loaded};
 use anyhow::Context;
@@ -81,6 +81,11 @@ pub struct SolveArgs {
     #[arg(long, value_name = "Y", allow_hyphen_values = true, value_parser = parse_share)]
     pub min_yield: Option<f64>,
 
+    /// PB-ECBS: the order in which the root plans the agents, each seeing those before
+    /// it [default: shortest]
+    #[arg(long, value_enum, value_name = "ORDER")]
+    pub root_order: Option<RootOrderArg>,
+
     /// DP-ECBS: how the threads share the search (where the children of an expanded node go)
     #[arg(long, value_enum, default_value_t = DistributionArg::Portfolio)]
     pub distribution: DistributionArg,
@@ -93,6 +98,12 @@ pub struct SolveArgs {
     /// conflicts before it returns its best path within the bound (0 = unlimited)
     #[arg(long, value_name = "N", default_value_t = ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP)]
     pub ll_cap: u64,
+
+    /// Low-level FOCAL order among paths with equal conflicts: 0 by f = g + h (plain
+    /// ECBS); K >= 1 by g + K/(K-1) * h, diving towards the goal (1: by h alone). The
+    /// bound holds for every K. [default: 33 with pb-ecbs, 0 otherwise]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = parse_greed)]
+    pub ll_greed: Option<u32>,
 
     /// After a solution is found, spend up to SECONDS (within the time limit) improving
     /// it: groups of agents are replanned on shortest collision-free paths and kept
@@ -157,6 +168,8 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         root_batch: args.root_batch,
         root_cap: args.root_cap,
         min_yield: args.min_yield,
+        root_order: args.root_order,
+        ll_greed: args.ll_greed,
         improve: args.improve,
         improve_threads: args.improve_threads,
     };
@@ -385,6 +398,11 @@ pub fn parse_count(s: &str) -> Result<usize, String> {
     }
 }
 
+/// `--ll-greed`: a whole number >= 0.
+fn parse_greed(s: &str) -> Result<u32, String> {
+    s.trim().parse::<u32>().map_err(|_| format!("must be a whole number from 0 to {}, not '{s}'", u32::MAX))
+}
+
 fn parse_count_u64(s: &str) -> Result<u64, String> {
     parse_count(s).map(|n| n as u64)
 }
@@ -416,9 +434,13 @@ mod tests {
             pb_ecbs::DEFAULT_ROOT_BATCH.to_string(),
             pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0).to_string(),
             pb_ecbs::DEFAULT_MIN_YIELD.to_string(),
+            "shortest".to_string(),
         ] {
             assert!(help.contains(&format!("[default: {default}]")), "no [default: {default}] in {help}");
         }
+        assert_eq!(pb_ecbs::DEFAULT_ROOT_ORDER, pb_ecbs::RootOrder::Shortest, "the help says shortest");
+        let greed = format!("[default: {} with pb-ecbs, 0 otherwise]", pb_ecbs::DEFAULT_GREED);
+        assert!(help.contains(&greed), "no {greed} in {help}");
     }
 
     #[test]

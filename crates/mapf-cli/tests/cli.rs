@@ -183,7 +183,22 @@ fn quiet_prints_nothing_and_flags_are_accepted() {
 fn pb_ecbs_root_and_phase_options() {
     let dir = temp("pb-options");
     let plan = dir.join("plan.txt");
-    let args = ["--algo", "pb-ecbs", "--threads", "2", "--root-batch", "1", "--root-cap", "0", "--min-yield", "0"];
+    let args = [
+        "--algo",
+        "pb-ecbs",
+        "--threads",
+        "2",
+        "--root-batch",
+        "1",
+        "--root-cap",
+        "0",
+        "--min-yield",
+        "0",
+        "--root-order",
+        "index",
+        "--ll-greed",
+        "0",
+    ];
     let mut solve = vec!["solve", "-q", "-o", plan.to_str().unwrap()];
     solve.extend(args);
     mapf(&solve).expect(0, &[]);
@@ -191,6 +206,12 @@ fn pb_ecbs_root_and_phase_options() {
     mapf(&["solve", "--algo", "pb-ecbs", "--min-yield", "1.5"]).expect(2, &["--min-yield", "from 0 to 1"]);
     mapf(&["solve", "--algo", "pb-ecbs", "--min-yield", "-0.1"]).expect(2, &["--min-yield", "from 0 to 1"]);
     mapf(&["solve", "--algo", "pb-ecbs", "--root-batch", "0"]).expect(2, &["--root-batch", "at least 1"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--root-order", "random"]).expect(2, &["--root-order", "index, shortest"]);
+    mapf(&["solve", "--root-order", "index"]).expect(2, &["--root-order index", "pb-ecbs only"]);
+    mapf(&["solve", "--ll-greed", "-1"]).expect(2, &["--ll-greed", "whole number from 0"]);
+    // --ll-greed applies to every solver
+    mapf(&["solve", "-q", "--ll-greed", "33", "-o", plan.to_str().unwrap()]).expect(0, &[]);
+    mapf(&["validate", "--solution", &s(&plan)]).expect(0, &["valid: 100 agents"]);
 }
 
 #[test]

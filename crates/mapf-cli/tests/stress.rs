@@ -26,7 +26,7 @@ use ecbs_serial::{Ecbs, EcbsConfig, Expander, Problem};
 use mapf_core::generate::{random_instance, random_map};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Limit, Outcome, SolveReport, Solver};
-use pb_ecbs::{PbConfig, PbEcbs};
+use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use std::collections::BTreeMap;
@@ -90,7 +90,8 @@ fn random_ecbs_config(rng: &mut ChaCha8Rng) -> EcbsConfig {
         1 => Some(DEFAULT_LL_EFFORT_CAP),
         _ => Some(1 + below(rng, 512)),
     };
-    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap, ..EcbsConfig::default() }
+    let ll_greed = [0, 1, 2, 33][below(rng, 4) as usize];
+    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap, ll_greed, ..EcbsConfig::default() }
 }
 
 /// The solvers under test, each with random parameters: its name, w, threads and the
@@ -117,6 +118,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
         root_effort_cap: if below(rng, 2) == 0 { None } else { Some(1 + below(rng, 256)) },
         root_batch: 1 + below(rng, 64) as usize,
         min_yield: [0.0, 0.5, 1.0][below(rng, 3) as usize],
+        root_order: if below(rng, 2) == 0 { RootOrder::Index } else { RootOrder::Shortest },
     };
     vec![
         ("ecbs", ecbs.w, 1, Box::new(Ecbs::new(ecbs)) as Box<dyn Solver>),

@@ -7,6 +7,7 @@
 //! cargo run --release -p pb-ecbs --example pbbench -- [--reps N] [--limit SECS]
 //!     [--suite warehouse|shanghai|all] [--agents 1000,2000] [--solvers ecbs,pb1,pb2]
 //!     [--alpha A] [--min-yield Y] [--windows K] [--batch B] [--root-cap C|none] [--root-batch R] [--ll-cap C|none] [--w W]
+//!     [--greed K (PB-ECBS's low-level FOCAL order)] [--ecbs-greed K (serial ECBS's)] [--root-order index|shortest]
 //!     [--scen N (warehouse scenario 10000agents-N, Shanghai seed N-1)]
 //! ```
 
@@ -18,7 +19,8 @@ use mapf_core::movingai::{instance_from_scenario, read_map, read_scen};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
 use pb_ecbs::{
-    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, PbConfig, PbEcbs,
+    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP,
+    DEFAULT_ROOT_ORDER, PbConfig, PbEcbs, RootOrder,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -40,6 +42,9 @@ struct Args {
     ll_cap: Option<u64>,
     scen: u32,
     w: f64,
+    greed: u32,
+    ecbs_greed: u32,
+    root_order: RootOrder,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -58,6 +63,9 @@ fn parse_args() -> Result<Args, String> {
         ll_cap: EcbsConfig::default().ll_effort_cap,
         scen: 1,
         w: 2.0,
+        greed: DEFAULT_GREED,
+        ecbs_greed: EcbsConfig::default().ll_greed,
+        root_order: DEFAULT_ROOT_ORDER,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -88,6 +96,15 @@ fn parse_args() -> Result<Args, String> {
             "--root-batch" => a.root_batch = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--scen" => a.scen = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--w" => a.w = value()?.parse().map_err(|e| bad(format!("{e}")))?,
+            "--greed" => a.greed = value()?.parse().map_err(|e| bad(format!("{e}")))?,
+            "--ecbs-greed" => a.ecbs_greed = value()?.parse().map_err(|e| bad(format!("{e}")))?,
+            "--root-order" => {
+                a.root_order = match value()?.as_str() {
+                    "index" => RootOrder::Index,
+                    "shortest" => RootOrder::Shortest,
+                    v => return Err(bad(format!("{v} (index or shortest)"))),
+                }
+            }
             other => return Err(format!("unknown flag {other}")),
         }
     }
@@ -132,8 +149,10 @@ fn instances(args: &Args) -> Result<Vec<Box<dyn Fn() -> Instance>>, String> {
 fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Result<(SolveReport, String), String> {
     let ecbs = EcbsConfig { w: args.w, ll_effort_cap: args.ll_cap, ..EcbsConfig::default() };
     if name == "ecbs" {
+        let ecbs = EcbsConfig { ll_greed: args.ecbs_greed, ..ecbs };
         return Ok((Ecbs::new(ecbs).solve(inst, budget), String::new()));
     }
+    let ecbs = EcbsConfig { ll_greed: args.greed, ..ecbs };
     let threads: usize = name
         .strip_prefix("pb")
         .and_then(|t| t.parse().ok())
@@ -147,6 +166,7 @@ fn solve_with(name: &str, args: &Args, inst: &Instance, budget: &Budget) -> Resu
         batch: args.batch,
         root_effort_cap: args.root_cap,
         root_batch: args.root_batch,
+        root_order: args.root_order,
     };
     let mut pb = PbEcbs::new(config);
     let report = pb.solve(inst, budget);

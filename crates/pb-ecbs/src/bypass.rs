@@ -10,6 +10,7 @@
 
 use crate::count::WindowCounter;
 use crate::select::Selector;
+use crate::solver::RootOrder;
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
 use lowlevel::{
@@ -92,6 +93,7 @@ fn plan_on_worker(
         w: p.w,
         budget: Some(budget),
         effort_cap,
+        greed: p.greed,
     };
     search.search(&q)
 }
@@ -119,6 +121,8 @@ pub struct PhaseParams {
     /// Later nodes skip the phase once a phase adopts fewer than this share of its
     /// candidates (0: never).
     pub min_yield: f64,
+    /// The order in which the root plans the agents.
+    pub root_order: RootOrder,
 }
 
 /// The [`BeforeExpand`] step of PB-ECBS.
@@ -149,6 +153,7 @@ pub struct ParallelBypass {
     counter: WindowCounter,
     root_batch: usize,
     root_cap: Option<u64>,
+    root_order: RootOrder,
     min_yield: f64,
     /// Whether every phase so far adopted at least `min_yield` of its candidates.
     paying: bool,
@@ -178,6 +183,7 @@ impl ParallelBypass {
             counter: WindowCounter::new(cells, &problem.instance.goals, params.windows),
             root_batch: params.root_batch.max(1),
             root_cap: params.root_cap,
+            root_order: params.root_order,
             // NaN counts as 0 (never skip).
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
@@ -190,7 +196,7 @@ impl ParallelBypass {
         }
     }
 
-    /// The root, built in parallel: the agents in consecutive batches of `root_batch`,
+    /// The root, built in parallel: the agents in `root_order`, in consecutive batches of `root_batch`,
     /// each planned against the paths of every batch before its own (one CAT, frozen
     /// while a batch's searches run on the pool). Agents of one batch do not see each
     /// other; the bypass rounds resolve what that leaves. The batches do not depend on
@@ -210,7 +216,12 @@ impl ParallelBypass {
             };
             budget.check_held(0, held).map_err(Failure::Stopped)
         };
-        let found = plan_in_batches(n, p.instance.grid.num_cells(), self.root_batch, plan, check)?;
+        let mut order: Vec<usize> = (0..n).collect();
+        if self.root_order == RootOrder::Shortest {
+            // stable: ties keep index order
+            order.sort_by_key(|&a| p.dist[a].get(p.instance.starts[a]));
+        }
+        let found = plan_in_batches(&order, p.instance.grid.num_cells(), self.root_batch, plan, check)?;
         let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
         let paths: Vec<SharedPath> = found.into_iter().map(|f| f.path.into()).collect();
         self.counters.root_searches = n as u64;

@@ -3,10 +3,15 @@
 //!
 //! Greedy over the node's conflicts in `(t, a, b)` order, up to `batch` picks: a
 //! conflict is taken when neither of its agents is in a conflict taken before (so the
-//! taken conflicts have pairwise disjoint agents), and one of its agents is replanned:
-//! the one in more of the node's conflicts (it can resolve more at once), on a tie the
-//! smaller index (the root plans agents in index order, each avoiding only those before
-//! it, so the smaller one never saw the other's path). A replanned agent must also not
+//! taken conflicts have pairwise disjoint agents), and one of its agents is replanned.
+//! For a target conflict that is the agent crossing the other's goal: the resting agent
+//! could only resolve it by arriving after the crossing, a wait of often dozens of
+//! steps, where the crosser mostly changes lane at no cost or two steps. At warehouse
+//! 2000 agents this cut the phase's low-level work by 18% and SOC / LB from 1.0117 to
+//! 1.0096 (docs/pb-ecbs.md). For a vertex or edge conflict it is the agent in more of
+//! the node's conflicts (it can resolve more at once), on a tie the smaller index (the
+//! root plans agents in index order, each avoiding only those before it, so the smaller
+//! one never saw the other's path). A replanned agent must also not
 //! be a conflict partner of another replanned agent: every path it currently collides
 //! with stays visible in the shared CAT, so the search can steer around all of them.
 //!
@@ -22,7 +27,7 @@
 //! phase stalled would repeat the failed searches. The memo only decides what is
 //! *tried*; every adopted path is still checked exactly.
 
-use ecbs_serial::{HlNode, SharedPath};
+use ecbs_serial::{Conflict, ConflictKind, HlNode, SharedPath};
 use std::sync::Arc;
 
 /// Chooses the agents of a round and remembers failed attempts.
@@ -99,14 +104,18 @@ impl Selector {
             if picks.len() >= self.batch {
                 break;
             }
-            let (a, b) = (node.conflicts[i].a, node.conflicts[i].b);
+            let Conflict { a, b, kind, .. } = node.conflicts[i];
             if self.taken[a as usize] || self.taken[b as usize] {
                 continue;
             }
-            let (first, second) = match self.degree(a).cmp(&self.degree(b)) {
-                std::cmp::Ordering::Greater => (a, b),
-                std::cmp::Ordering::Less => (b, a),
-                std::cmp::Ordering::Equal => (a.min(b), a.max(b)),
+            let (first, second) = match kind {
+                // `a` crosses the goal that `b` rests on
+                ConflictKind::Target { .. } => (a, b),
+                ConflictKind::Vertex { .. } | ConflictKind::Edge { .. } => match self.degree(a).cmp(&self.degree(b)) {
+                    std::cmp::Ordering::Greater => (a, b),
+                    std::cmp::Ordering::Less => (b, a),
+                    std::cmp::Ordering::Equal => (a.min(b), a.max(b)),
+                },
             };
             let usable = |x: u32| !self.near[x as usize] && !self.blocked(x, &node.paths);
             let agent = if usable(first) {
@@ -186,6 +195,21 @@ mod tests {
         assert_eq!(n.conflicts.len(), 3, "{:?}", n.conflicts);
         let picks = Selector::new(4, 100).choose(&n);
         assert_eq!(picks, vec![1, 3]);
+    }
+
+    #[test]
+    fn target_conflicts_replan_the_crosser() {
+        // 0 rests on its goal 5 from t = 1; 1 crosses it at t = 2 and 2 at t = 3. Agent
+        // 0 is in both conflicts, but it could only resolve them by waiting: the crosser
+        // is replanned, and 0 only once the crosser's attempt has failed.
+        let n = node(&[&[4, 5], &[10, 11, 5, 12], &[13, 14, 15, 5, 16]]);
+        let kinds: Vec<_> = n.conflicts.iter().map(|c| (c.a, c.b, c.kind)).collect();
+        let target = ConflictKind::Target { cell: Cell(5) };
+        assert_eq!(kinds, vec![(1, 0, target), (2, 0, target)]);
+        let mut s = Selector::new(3, 100);
+        assert_eq!(s.choose(&n), vec![1]);
+        s.reject(1, &n.paths[1]);
+        assert_eq!(s.choose(&n), vec![0]);
     }
 
     #[test]

@@ -29,6 +29,27 @@ pub const DEFAULT_MIN_YIELD: f64 = 0.5;
 /// The default [`PbConfig::root_effort_cap`]. See `docs/pb-ecbs.md`.
 pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = Some(4096);
 
+/// The default [`PbConfig::root_order`]. See `docs/pb-ecbs.md`.
+pub const DEFAULT_ROOT_ORDER: RootOrder = RootOrder::Shortest;
+
+/// The default `ecbs.ll_greed` of [`PbConfig`] ([`lowlevel::Query::greed`]: FOCAL nodes of
+/// equal conflicts by `g + 1.03 h`). See `docs/pb-ecbs.md`, "Greed".
+pub const DEFAULT_GREED: u32 = 33;
+
+/// The order in which the root plans the agents, each against those before it (within
+/// [`PbConfig::root_batch`]'s batches).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RootOrder {
+    /// By index, as serial ECBS plans its root.
+    Index,
+    /// Shortest start-goal distance first (ties by index). An agent that arrives early
+    /// rests on its goal for the rest of the plan; planned first, it is seen by all the
+    /// agents that pass later, which go round it, instead of having to wait for all of
+    /// them to pass before it may arrive. At warehouse 4000 agents the root's conflicts
+    /// fell from 13,545 to 1,702 (docs/pb-ecbs.md, "Root order").
+    Shortest,
+}
+
 /// Parameters of PB-ECBS.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PbConfig {
@@ -62,12 +83,14 @@ pub struct PbConfig {
     /// low-level work of the tail. Taken within `[0, 1]` (NaN: 0). Every phase ends with
     /// a round that adopted nothing, whose searches count too.
     pub min_yield: f64,
+    /// The order in which the root plans the agents.
+    pub root_order: RootOrder,
 }
 
 impl Default for PbConfig {
     fn default() -> Self {
         PbConfig {
-            ecbs: EcbsConfig::default(),
+            ecbs: EcbsConfig { ll_greed: DEFAULT_GREED, ..EcbsConfig::default() },
             threads: 0,
             alpha: DEFAULT_ALPHA,
             windows: None,
@@ -75,6 +98,7 @@ impl Default for PbConfig {
             root_effort_cap: DEFAULT_ROOT_EFFORT_CAP,
             root_batch: DEFAULT_ROOT_BATCH,
             min_yield: DEFAULT_MIN_YIELD,
+            root_order: DEFAULT_ROOT_ORDER,
         }
     }
 }
@@ -150,7 +174,7 @@ impl PbEcbs {
         let c = &self.config;
         let t = Instant::now();
         // The distance tables are built with rayon, so on this pool's threads.
-        let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w));
+        let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w).with_greed(c.ecbs.ll_greed));
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
         ex.choice = c.ecbs.choice;
@@ -169,6 +193,7 @@ impl PbEcbs {
             root_batch: c.root_batch,
             root_cap: c.root_effort_cap,
             min_yield: c.min_yield,
+            root_order: c.root_order,
         };
         let mut hook = ParallelBypass::new(problem, params);
         let outcome = run_with(&mut ex, budget, stats, &mut hook);

@@ -79,7 +79,7 @@ fn cases() -> impl Strategy<Value = Case> {
 
 fn pb(w: f64, threads: usize, batch: usize) -> PbEcbs {
     PbEcbs::new(PbConfig {
-        ecbs: EcbsConfig { w, ..EcbsConfig::default() },
+        ecbs: EcbsConfig { w, ..PbConfig::default().ecbs },
         threads,
         alpha: 1,
         windows: Some(3),

@@ -9,7 +9,7 @@ use mapf_core::generate::{random_instance, random_map};
 use mapf_core::movingai::load_instance;
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, SolveReport, Solver, Status};
-use pb_ecbs::{PbConfig, PbEcbs};
+use pb_ecbs::{DEFAULT_GREED, PbConfig, PbEcbs, RootOrder};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use std::path::PathBuf;
@@ -19,7 +19,7 @@ use std::sync::atomic::AtomicBool;
 const CAP: u64 = 3_000;
 
 fn config(w: f64, threads: usize) -> PbConfig {
-    PbConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, alpha: 1, batch: 4, ..PbConfig::default() }
+    PbConfig { ecbs: EcbsConfig { w, ..PbConfig::default().ecbs }, threads, alpha: 1, batch: 4, ..PbConfig::default() }
 }
 
 /// Checks a solved report: a valid plan, the reported SOC, `LB <= SOC <= w * LB`.
@@ -64,13 +64,20 @@ fn phase_off_is_exactly_serial_ecbs() {
     runner
         .run(&small_instances(), |inst| {
             let budget = Budget::unlimited().with_expansions(CAP);
-            for w in [1.0, 1.5] {
-                let serial = Ecbs::new(EcbsConfig { w, ..EcbsConfig::default() }).solve(&inst, &budget);
+            for (w, ll_greed) in [(1.0, 0), (1.5, 0), (1.5, DEFAULT_GREED)] {
+                let ecbs = EcbsConfig { w, ll_greed, ..EcbsConfig::default() };
+                let serial = Ecbs::new(ecbs.clone()).solve(&inst, &budget);
                 for threads in [1, 2] {
-                    let off =
-                        PbConfig { alpha: usize::MAX, root_effort_cap: None, root_batch: 1, ..config(w, threads) };
+                    let off = PbConfig {
+                        ecbs: ecbs.clone(),
+                        alpha: usize::MAX,
+                        root_effort_cap: None,
+                        root_batch: 1,
+                        root_order: RootOrder::Index,
+                        ..config(w, threads)
+                    };
                     let pb = PbEcbs::new(off).solve(&inst, &budget);
-                    prop_assert_eq!(key(&pb), key(&serial), "w {}, {} threads", w, threads);
+                    prop_assert_eq!(key(&pb), key(&serial), "w {}, greed {}, {} threads", w, ll_greed, threads);
                     // On two threads both children of a split are planned at once, also when
                     // the first is adopted by bypass and the serial search skips the second.
                     if threads == 1 {
@@ -86,6 +93,30 @@ fn phase_off_is_exactly_serial_ecbs() {
         })
         .unwrap();
     assert!(wasted.get() > 0, "the two children of a split were never planned at once");
+}
+
+/// The root order is wired through: with the phase off and a serial root, shortest
+/// first gives valid, bounded plans, and on some instances other ones than index order.
+#[test]
+fn shortest_first_root_is_valid_and_differs_from_index_order() {
+    let mut runner = TestRunner::new(Config { cases: 40, failure_persistence: None, ..Config::default() });
+    let differs = std::cell::Cell::new(0u32);
+    runner
+        .run(&small_instances(), |inst| {
+            let budget = Budget::unlimited().with_expansions(CAP);
+            let run = |root_order| {
+                let c = PbConfig { alpha: usize::MAX, root_batch: 1, root_order, ..config(1.5, 1) };
+                PbEcbs::new(c).solve(&inst, &budget)
+            };
+            let (index, shortest) = (run(RootOrder::Index), run(RootOrder::Shortest));
+            if shortest.outcome.solution().is_some() {
+                check_solved(&inst, 1.5, &shortest).map_err(TestCaseError::fail)?;
+            }
+            differs.set(differs.get() + u32::from(key(&index) != key(&shortest)));
+            Ok(())
+        })
+        .unwrap();
+    assert!(differs.get() > 0, "the root order never changed a plan");
 }
 
 #[test]
