@@ -47,9 +47,8 @@ pub struct Query<'a> {
     /// `g + k / (k - 1) * h` (`k = 1`: by `h` alone), then deeper first. Any order inside
     /// FOCAL keeps the cost bound and the exact `f_min`. A small weight (`k = 33`: `1.03`)
     /// makes a search that cannot reach the goal without a conflict dive towards it
-    /// instead of widening over every conflict-free state of low `f` first: at warehouse
-    /// 4000 agents most of PB-ECBS's searches that ran into the A* backstop
-    /// reached the goal early instead (docs/pb-ecbs.md, "Greed").
+    /// instead of widening over every conflict-free state of low `f` first. At warehouse
+    /// 4000 agents PB-ECBS went from 17-21 s to 7 s (docs/pb-ecbs.md, "Greed").
     pub greed: u32,
 }
 
@@ -674,6 +673,36 @@ mod tests {
             .collect();
         cat.add_path(&late);
         (fx, cat)
+    }
+
+    #[test]
+    fn every_greed_keeps_the_bound_and_an_exact_lower_bound() {
+        // A flood (every way has a conflict), capped and not, and a small grid with a
+        // constraint: whatever the order inside FOCAL, the path runs from start to goal,
+        // obeys the constraints, costs at most w * lb, and lb is at most the optimum.
+        let (big, big_cat) = flood(30);
+        let small = fixture("....\n.@@.\n....", (0, 0), (3, 2));
+        let small_cat = Cat::new(small.grid.num_cells());
+        let wait = Constraint::Vertex { cell: small.grid.cell_at(1, 0).unwrap(), t: 1 };
+        for (fx, cat, cons, cap) in [
+            (&big, &big_cat, vec![], None),
+            (&big, &big_cat, vec![], Some(500)),
+            (&small, &small_cat, vec![wait], None),
+        ] {
+            let cs = ConstraintSet::new(fx.goal, cons.iter().copied());
+            let optimal = FocalSearch::new().search(&query(fx, &cs, &Cat::new(fx.grid.num_cells()), 1.0)).unwrap();
+            for greed in [0, 1, 2, 33] {
+                let q = Query { effort_cap: cap, greed, ..query(fx, &cs, cat, 2.0) };
+                let r = FocalSearch::new().search(&q).unwrap();
+                assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal), "greed {greed}");
+                assert_eq!(r.cost as usize, r.path.len() - 1);
+                assert!(r.lb <= optimal.cost && r.cost <= threshold32(2.0, r.lb), "greed {greed}: {r:?}");
+                for (t, step) in r.path.windows(2).enumerate() {
+                    let t = t as u32 + 1;
+                    assert!(!cs.vertex_blocked(step[1], t) && !cs.edge_blocked(step[0], step[1], t), "greed {greed}");
+                }
+            }
+        }
     }
 
     #[test]
