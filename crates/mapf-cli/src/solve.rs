@@ -69,9 +69,7 @@ pub struct SolveArgs {
     pub root_batch: Option<usize>,
 
     /// PB-ECBS: the low-level effort cap of the root's searches (0: the --ll-cap value,
-    /// as serial ECBS). Smaller is a cheaper root with more conflicts; on Shanghai_0_256,
-    /// `--root-batch 1 --root-cap 0` builds a slower root that ECBS's search can finish
-    /// [default: 4096]
+    /// as serial ECBS). Smaller is a cheaper root with more conflicts [default: 0]
     #[arg(long, value_name = "N")]
     pub root_cap: Option<u64>,
 

@@ -26,8 +26,11 @@ pub const DEFAULT_ROOT_BATCH: usize = 32;
 /// The default [`PbConfig::min_yield`]. See `docs/pb-ecbs.md`.
 pub const DEFAULT_MIN_YIELD: f64 = 0.5;
 
-/// The default [`PbConfig::root_effort_cap`]. See `docs/pb-ecbs.md`.
-pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = Some(4096);
+/// The default [`PbConfig::root_effort_cap`]: the low-level cap, as serial ECBS's root.
+/// With greed 33 and the shortest-first root a full cap pays (warehouse 4000 agents: 19%
+/// less low-level work than with 4096, SOC / LB 1.0254 against 1.0260); see
+/// `docs/pb-ecbs.md`.
+pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = None;
 
 /// The default [`PbConfig::root_order`]. See `docs/pb-ecbs.md`.
 pub const DEFAULT_ROOT_ORDER: RootOrder = RootOrder::Shortest;
