@@ -567,15 +567,17 @@ fn improving_keeps_plans_valid_bounded_and_never_worse() {
         }
         Ok(())
     };
-    // Fixed cases: the last assertion counts over them, and on random cases it failed once
-    // in four full test runs on 2026-12-16.
+    // The last assertion counts over fixed cases: on random ones it failed once in four
+    // full test runs on 2026-12-16. Random cases check the rest, without the count.
     let tiny = runner_with(TINY_CASES / 4, RngSeed::Fixed(11))
         .run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| check(case, true));
     let large = runner_with(LARGE_CASES / 2, RngSeed::Fixed(12))
         .run(&cases(6..=8, 0.8, 2..=12, true), |case| check(case, false));
-    let t = tally.into_inner();
+    let t = std::mem::take(&mut *tally.borrow_mut());
     eprintln!("improving: {t:?}");
-    for r in [tiny, large] {
+    let tiny_random = runner(TINY_CASES / 8).run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| check(case, true));
+    let large_random = runner(LARGE_CASES / 4).run(&cases(6..=8, 0.8, 2..=12, true), |case| check(case, false));
+    for r in [tiny, large, tiny_random, large_random] {
         if let Err(e) = r {
             panic!("{e}");
         }
@@ -595,7 +597,7 @@ fn children_planned_in_parallel_give_the_serial_search() {
     use mapf_core::Stats;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
     let run = |inst: &Instance, config: &EcbsConfig, parallel: bool| {
-        let problem = Arc::new(Problem::new(inst.clone(), config.w));
+        let problem = Arc::new(Problem::new(inst.clone(), config.w).with_greed(config.ll_greed));
         let mut ex = Expander::new(problem, config.bypass, config.ll_effort_cap);
         ex.choice = config.choice;
         if parallel {

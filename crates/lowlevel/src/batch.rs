@@ -27,6 +27,10 @@ pub fn plan_in_batches(
     mut after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
 ) -> Result<Vec<Found>, Failure> {
     let n = order.len();
+    let mut seen = vec![false; n];
+    for &a in order {
+        assert!(a < n && !std::mem::replace(&mut seen[a], true), "the planning order is not a permutation (agent {a})");
+    }
     let batch = batch.max(1);
     let mut cat = Cat::new(cells);
     let mut out: Vec<Found> = Vec::with_capacity(n);
@@ -43,7 +47,6 @@ pub fn plan_in_batches(
     // back from planning order to agent order
     let mut slots: Vec<Option<Found>> = (0..n).map(|_| None).collect();
     for (&a, f) in order.iter().zip(out) {
-        assert!(slots[a].is_none(), "agent {a} twice in the planning order");
         slots[a] = Some(f);
     }
     Ok(slots.into_iter().map(|f| f.expect("the planning order is a permutation")).collect())
@@ -141,6 +144,13 @@ mod tests {
         }
         assert_eq!(s.plan_all(1, 2), serial);
         assert_ne!(s.plan_all(32, 2), serial, "one batch of all agents sees no one: some path differs");
+    }
+
+    #[test]
+    #[should_panic(expected = "not a permutation")]
+    fn an_order_that_is_not_a_permutation_is_refused_up_front() {
+        let never = |_: usize, _: &Cat| -> Result<Found, Failure> { unreachable!("nothing is planned") };
+        let _ = plan_in_batches(&[0, 2, 2], 4, 1, never, |_, _| Ok(()));
     }
 
     #[test]

@@ -128,7 +128,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
                     params.threads
                 )));
             }
-            Ok(Box::new(Ecbs::new(ecbs_config(params, 0))))
+            Ok(Box::new(Ecbs::new(ecbs_config(params, default_greed(algo)))))
         }
         Algo::DpEcbs => {
             let distribution = match params.distribution {
@@ -137,11 +137,11 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
                 DistributionArg::Leader => Distribution::Leader,
                 DistributionArg::Portfolio => Distribution::Portfolio,
             };
-            let ecbs = ecbs_config(params, 0);
+            let ecbs = ecbs_config(params, default_greed(algo));
             Ok(Box::new(DpEcbs::new(DpConfig { ecbs, threads: params.threads, distribution })))
         }
         Algo::PbEcbs => Ok(Box::new(PbEcbs::new(PbConfig {
-            ecbs: ecbs_config(params, pb_ecbs::DEFAULT_GREED),
+            ecbs: ecbs_config(params, default_greed(algo)),
             threads: params.threads,
             alpha: params.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA),
             root_batch: params.root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH),
@@ -154,6 +154,14 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             },
             ..PbConfig::default()
         }))),
+    }
+}
+
+/// `--ll-greed` when it is not given: each solver's own default.
+fn default_greed(algo: Algo) -> u32 {
+    match algo {
+        Algo::Ecbs | Algo::DpEcbs => EcbsConfig::default().ll_greed,
+        Algo::PbEcbs => PbConfig::default().ecbs.ll_greed,
     }
 }
 
@@ -243,23 +251,20 @@ mod tests {
         assert_eq!(build(Algo::PbEcbs, &all).unwrap().name(), "pb-ecbs");
     }
 
-    /// `--ll-greed` applies to every solver; without it each keeps its own default.
+    /// `--ll-greed` applies to every solver; without it each keeps its own default (the
+    /// one `search` passes: 0 for ECBS and DP-ECBS, as their libraries have it, and
+    /// PB-ECBS's 33).
     #[test]
     fn ll_greed_defaults_per_solver_and_applies_to_all() {
-        let greed = |algo, ll_greed| {
-            let p = Params { threads: 2, ll_greed, ..params() };
-            let p = if algo == Algo::Ecbs { Params { threads: 1, ..p } } else { p };
-            match algo {
-                Algo::Ecbs => ecbs_config(&p, 0).ll_greed,
-                Algo::DpEcbs => ecbs_config(&p, 0).ll_greed,
-                Algo::PbEcbs => ecbs_config(&p, pb_ecbs::DEFAULT_GREED).ll_greed,
-            }
-        };
-        assert_eq!(greed(Algo::Ecbs, None), 0);
-        assert_eq!(greed(Algo::PbEcbs, None), pb_ecbs::DEFAULT_GREED);
+        assert_eq!(default_greed(Algo::Ecbs), 0);
+        assert_eq!(default_greed(Algo::DpEcbs), 0);
+        assert_eq!(default_greed(Algo::PbEcbs), pb_ecbs::DEFAULT_GREED);
+        assert_ne!(pb_ecbs::DEFAULT_GREED, 0, "the defaults differ, so a mix-up shows");
         for algo in [Algo::Ecbs, Algo::DpEcbs, Algo::PbEcbs] {
-            assert_eq!(greed(algo, Some(5)), 5);
-            let p = Params { ll_greed: Some(5), threads: if algo == Algo::Ecbs { 1 } else { 2 }, ..params() };
+            assert_eq!(ecbs_config(&params(), default_greed(algo)).ll_greed, default_greed(algo));
+            let given = Params { ll_greed: Some(5), ..params() };
+            assert_eq!(ecbs_config(&given, default_greed(algo)).ll_greed, 5);
+            let p = Params { threads: if algo == Algo::Ecbs { 1 } else { 2 }, ..given };
             assert!(build(algo, &p).is_ok());
         }
     }

@@ -64,7 +64,8 @@ pub struct SolveArgs {
     pub alpha: Option<usize>,
 
     /// PB-ECBS: agents planned at once when the root is built, each against the batches
-    /// before its own (1: one by one, as serial ECBS builds it) [default: 32]
+    /// before its own (1: one by one; with --root-order index and --ll-greed 0 as serial
+    /// ECBS builds it) [default: 32]
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count)]
     pub root_batch: Option<usize>,
 
@@ -396,10 +397,17 @@ pub fn parse_count(s: &str) -> Result<usize, String> {
     }
 }
 
-/// `--ll-greed`: a whole number >= 0.
+/// `--ll-greed`: a whole number from 0 to [`MAX_GREED`].
 fn parse_greed(s: &str) -> Result<u32, String> {
-    s.trim().parse::<u32>().map_err(|_| format!("must be a whole number from 0 to {}, not '{s}'", u32::MAX))
+    match s.trim().parse::<u32>() {
+        Ok(k) if k <= MAX_GREED => Ok(k),
+        _ => Err(format!("must be a whole number from 0 to {MAX_GREED}, not '{s}'")),
+    }
 }
+
+/// The largest `--ll-greed`: beyond it the search's key `K * f` would pass 32 bits on
+/// paths longer than 65535 steps and stop meaning `g + K/(K-1) * h`.
+const MAX_GREED: u32 = 65535;
 
 fn parse_count_u64(s: &str) -> Result<u64, String> {
     parse_count(s).map(|n| n as u64)
@@ -451,6 +459,11 @@ mod tests {
         assert_eq!(parse_seconds("0.25"), Ok(Duration::from_millis(250)));
         for bad in ["0", "-1", "NaN", "inf", "1e300", "soon"] {
             assert!(parse_seconds(bad).is_err(), "{bad}");
+        }
+        assert_eq!(parse_greed("0"), Ok(0));
+        assert_eq!(parse_greed("65535"), Ok(65535));
+        for bad in ["65536", "-1", "1.5", "x", ""] {
+            assert!(parse_greed(bad).is_err(), "{bad}");
         }
         assert_eq!(parse_count("7"), Ok(7));
         for bad in ["0", "-1", "1.5", "many"] {

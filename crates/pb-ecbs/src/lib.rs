@@ -10,7 +10,8 @@
 //! A round:
 //! 1. **Choose** ([`select`]): greedily, over the node's conflicts in `(t, a, b)` order
 //!    and up to `batch` of them, conflicts with pairwise disjoint agents; for each, the
-//!    agent in more conflicts (ties: the smaller index) is replanned, provided it is not
+//!    crosser of a target conflict, else the agent in more conflicts (ties: the smaller
+//!    index) is replanned, provided it is not
 //!    a conflict partner of another replanned agent and a failure memo (its path when
 //!    its last candidate was rejected, compared by pointer) does not block it; else the
 //!    partner is tried, or neither.
@@ -33,8 +34,9 @@
 //! The phase stops after a round that adopted nothing, when no conflict is worth trying,
 //! when the node is conflict-free, or when the deadline or cancel flag says stop. The
 //! node's `lbs` and `lb` stay as they are: bypass paths satisfy the node's constraints,
-//! so its lower bounds remain valid. The serial root is planned with a smaller effort
-//! cap (`root_effort_cap`), leaving more conflicts to the parallel rounds.
+//! so its lower bounds remain valid. The root is planned in parallel batches
+//! (`root_batch`), shortest agents first (`root_order`), with `root_effort_cap` (by
+//! default the low-level cap).
 //!
 //! Every choice is independent of the thread count and of timing, so a run with any
 //! number of threads returns the same solution; `threads = 1` runs the same code on one

@@ -10,8 +10,8 @@
 //! 2000 agents this cut the phase's low-level work by 18% and SOC / LB from 1.0117 to
 //! 1.0096 (docs/pb-ecbs.md). For a vertex or edge conflict it is the agent in more of
 //! the node's conflicts (it can resolve more at once), on a tie the smaller index (the
-//! root plans agents in index order, each avoiding only those before it, so the smaller
-//! one never saw the other's path). A replanned agent must also not
+//! root planned in index order made the smaller one the one that never saw the other's
+//! path; with the shortest-first root it is a fixed tie-break). A replanned agent must also not
 //! be a conflict partner of another replanned agent: every path it currently collides
 //! with stays visible in the shared CAT, so the search can steer around all of them.
 //!

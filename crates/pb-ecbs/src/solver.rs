@@ -77,7 +77,8 @@ pub struct PbConfig {
     pub root_effort_cap: Option<u64>,
     /// Agents planned in parallel at once when the root is built (at least 1), each
     /// against the agents of the batches before it. Independent of `threads`, so that
-    /// every thread count gives the same result; `1` plans the root as serial ECBS does.
+    /// every thread count gives the same result; `1` with [`RootOrder::Index`] (and
+    /// serial ECBS's `ll_greed`, 0) plans the root as serial ECBS does.
     pub root_batch: usize,
     /// Once a phase adopts fewer than this share of its candidates, later nodes skip the
     /// phase (0: every node with `>= alpha` conflicts runs it, as in the paper). On the
