@@ -88,10 +88,45 @@ pub struct SolverArgs {
     /// the solver's).
     #[arg(long)]
     root_cap: Option<u64>,
-    /// PB-ECBS's root batch (1: one agent at a time, as serial ECBS; default: the
-    /// solver's).
+    /// PB-ECBS's root batch (1: one agent at a time; default: the solver's).
     #[arg(long)]
     root_batch: Option<usize>,
+    /// PB-ECBS's root order (default: the solver's, shortest first).
+    #[arg(long, value_enum)]
+    root_order: Option<RootOrderName>,
+    /// PB-ECBS's low-level FOCAL order (`lowlevel::Query::greed`; default: the solver's).
+    #[arg(long)]
+    ll_greed: Option<u32>,
+}
+
+/// PB-ECBS's root order (`pb_ecbs::RootOrder`); the same names on a child's command
+/// line, in experiment files and in records.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum RootOrderName {
+    Index,
+    Shortest,
+}
+
+impl RootOrderName {
+    pub fn name(self) -> &'static str {
+        match self {
+            RootOrderName::Index => "index",
+            RootOrderName::Shortest => "shortest",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<RootOrderName> {
+        [RootOrderName::Index, RootOrderName::Shortest].into_iter().find(|r| r.name() == s)
+    }
+
+    /// The name of the library's order.
+    pub fn of(order: pb_ecbs::RootOrder) -> RootOrderName {
+        match order {
+            pb_ecbs::RootOrder::Index => RootOrderName::Index,
+            pb_ecbs::RootOrder::Shortest => RootOrderName::Shortest,
+        }
+    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -155,6 +190,12 @@ pub enum Algo {
         /// The root's batch as given (`None`: the solver's default).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         root_batch: Option<usize>,
+        /// The root's order as given (`None`: the solver's default).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        root_order: Option<RootOrderName>,
+        /// The low-level FOCAL order as given (`None`: the solver's default).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        ll_greed: Option<u32>,
     },
 }
 
@@ -168,7 +209,7 @@ impl Algo {
                     .map(String::from)
                     .into()
             }
-            Algo::PbEcbs { threads, alpha, root_cap, root_batch } => {
+            Algo::PbEcbs { threads, alpha, root_cap, root_batch, root_order, ll_greed } => {
                 let mut v: Vec<String> =
                     ["--algo", "pb-ecbs", "--threads", &threads.to_string(), "--alpha", &alpha.to_string()]
                         .map(String::from)
@@ -179,6 +220,12 @@ impl Algo {
                 if let Some(b) = root_batch {
                     v.extend(["--root-batch".to_string(), b.to_string()]);
                 }
+                if let Some(o) = root_order {
+                    v.extend(["--root-order".to_string(), o.name().to_string()]);
+                }
+                if let Some(g) = ll_greed {
+                    v.extend(["--ll-greed".to_string(), g.to_string()]);
+                }
                 v
             }
         }
@@ -188,10 +235,14 @@ impl Algo {
 impl SolverArgs {
     fn resolve(&self) -> Result<Algo> {
         match self.algo {
-            _ if (self.alpha.is_some() || self.root_cap.is_some() || self.root_batch.is_some())
+            _ if (self.alpha.is_some()
+                || self.root_cap.is_some()
+                || self.root_batch.is_some()
+                || self.root_order.is_some()
+                || self.ll_greed.is_some())
                 && self.algo != AlgoName::PbEcbs =>
             {
-                bail!("--alpha, --root-cap and --root-batch are for --algo pb-ecbs")
+                bail!("--alpha, --root-cap, --root-batch, --root-order and --ll-greed are for --algo pb-ecbs")
             }
             _ if self.root_batch == Some(0) => bail!("--root-batch must be at least 1"),
             AlgoName::Ecbs if self.threads != 1 => bail!("--threads is for --algo dp-ecbs; serial ECBS has one"),
@@ -201,7 +252,14 @@ impl SolverArgs {
             AlgoName::PbEcbs if self.threads == 0 => bail!("--threads must be at least 1"),
             AlgoName::PbEcbs => {
                 let alpha = self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
-                Ok(Algo::PbEcbs { threads: self.threads, alpha, root_cap: self.root_cap, root_batch: self.root_batch })
+                Ok(Algo::PbEcbs {
+                    threads: self.threads,
+                    alpha,
+                    root_cap: self.root_cap,
+                    root_batch: self.root_batch,
+                    root_order: self.root_order,
+                    ll_greed: self.ll_greed,
+                })
             }
         }
     }
@@ -303,16 +361,22 @@ impl RunConfig {
                 };
                 Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
             }
-            Algo::PbEcbs { threads, alpha, root_cap, root_batch } => {
+            Algo::PbEcbs { threads, alpha, root_cap, root_batch, root_order, ll_greed } => {
                 let root_effort_cap = match root_cap {
                     None => pb_ecbs::DEFAULT_ROOT_EFFORT_CAP,
                     Some(0) => None,
                     Some(c) => Some(c),
                 };
                 let root_batch = root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH);
-                // PB-ECBS's own low-level order, as `mapf solve --algo pb-ecbs` has it
-                let ecbs = EcbsConfig { ll_greed: pb_ecbs::DEFAULT_GREED, ..self.ecbs() };
-                let config = PbConfig { ecbs, threads, alpha, root_effort_cap, root_batch, ..PbConfig::default() };
+                // PB-ECBS's own low-level order unless given, as `mapf solve --algo pb-ecbs` has it
+                let ecbs = EcbsConfig { ll_greed: ll_greed.unwrap_or(pb_ecbs::DEFAULT_GREED), ..self.ecbs() };
+                let root_order = match root_order {
+                    None => pb_ecbs::DEFAULT_ROOT_ORDER,
+                    Some(RootOrderName::Index) => pb_ecbs::RootOrder::Index,
+                    Some(RootOrderName::Shortest) => pb_ecbs::RootOrder::Shortest,
+                };
+                let config =
+                    PbConfig { ecbs, threads, alpha, root_effort_cap, root_batch, root_order, ..PbConfig::default() };
                 Box::new(PbEcbs::new(config))
             }
         }
@@ -606,13 +670,33 @@ mod tests {
             alpha: None,
             root_cap: None,
             root_batch: None,
+            root_order: None,
+            ll_greed: None,
         };
         assert_eq!(args(AlgoName::Ecbs, 1).resolve().unwrap(), Algo::Ecbs);
         let serial_root = SolverArgs { root_batch: Some(1), ..args(AlgoName::PbEcbs, 2) };
         assert_eq!(
             serial_root.resolve().unwrap(),
-            Algo::PbEcbs { threads: 2, alpha: pb_ecbs::DEFAULT_ALPHA, root_cap: None, root_batch: Some(1) }
+            Algo::PbEcbs {
+                threads: 2,
+                alpha: pb_ecbs::DEFAULT_ALPHA,
+                root_cap: None,
+                root_batch: Some(1),
+                root_order: None,
+                ll_greed: None
+            }
         );
+        for other in [
+            SolverArgs { root_order: Some(RootOrderName::Index), ..args(AlgoName::DpEcbs, 2) },
+            SolverArgs { ll_greed: Some(0), ..args(AlgoName::Ecbs, 1) },
+        ] {
+            assert!(other.resolve().is_err(), "{other:?}");
+        }
+        for r in [RootOrderName::Index, RootOrderName::Shortest] {
+            assert_eq!(RootOrderName::parse(r.name()), Some(r));
+            assert_eq!(clap::ValueEnum::to_possible_value(&r).expect("visible").get_name(), r.name());
+            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
+        }
         assert!(SolverArgs { root_batch: Some(0), ..args(AlgoName::PbEcbs, 2) }.resolve().is_err());
         assert!(SolverArgs { root_batch: Some(1), ..args(AlgoName::Ecbs, 1) }.resolve().is_err());
         assert!(args(AlgoName::Ecbs, 2).resolve().is_err());

@@ -80,6 +80,14 @@ pub struct Params {
     /// PB-ECBS's root batch when the experiment gives one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_batch: Option<usize>,
+    /// PB-ECBS's root order (records before 2026-12-16's fourth session have none: their
+    /// runs planned the root in index order).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_order: Option<String>,
+    /// PB-ECBS's low-level FOCAL order (records before 2026-12-16's fourth session have
+    /// none: their runs used 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ll_greed: Option<u32>,
     /// The low-level effort cap (`None`: unlimited or not applicable).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_cap: Option<u64>,

@@ -3,7 +3,7 @@
 //! recorded (same id, same parameters, same time limit) is skipped, so a rerun resumes.
 
 use crate::bench_ecbs::child::{self, ChildOutcome, Supervised, describe_exit, tail};
-use crate::bench_one::{Algo, Rule, RunConfig, Validation};
+use crate::bench_one::{Algo, RootOrderName, Rule, RunConfig, Validation};
 use crate::runner::Environment;
 use crate::sweep::record::{Record, RunStatus, latest_per_task, read_records};
 use crate::sweep::spec::{AlgoKind, Experiment, InstanceRef, InstanceSource, Shard, SolverSpec, Task};
@@ -274,7 +274,15 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
         },
         AlgoKind::PbEcbs => {
             let alpha = p.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
-            Algo::PbEcbs { threads: p.threads, alpha, root_cap: p.root_cap, root_batch: p.root_batch }
+            Algo::PbEcbs {
+                threads: p.threads,
+                alpha,
+                root_cap: p.root_cap,
+                root_batch: p.root_batch,
+                // checked when the experiment was read
+                root_order: spec.root_order.as_deref().and_then(RootOrderName::parse),
+                ll_greed: spec.ll_greed,
+            }
         }
         AlgoKind::Ecbs | AlgoKind::External => Algo::Ecbs,
     };
@@ -583,9 +591,18 @@ threads = 2
         let args = child_args(&pb.instance, None, &run_config(&e.solvers[1], 3.0));
         assert_eq!(args[..5], ["bench-one", "--corner", "20", "--seed", "0"]);
         assert_eq!(args[args.len() - 6..], ["--algo", "pb-ecbs", "--threads", "2", "--alpha", "8"]);
-        let full_root = SolverSpec { root_cap: Some(0), root_batch: Some(1), ..e.solvers[1].clone() };
+        let full_root = SolverSpec {
+            root_cap: Some(0),
+            root_batch: Some(1),
+            root_order: Some("index".into()),
+            ll_greed: Some(0),
+            ..e.solvers[1].clone()
+        };
         let args = child_args(&pb.instance, None, &run_config(&full_root, 3.0));
-        assert_eq!(args[args.len() - 4..], ["--root-cap", "0", "--root-batch", "1"]);
+        assert_eq!(
+            args[args.len() - 8..],
+            ["--root-cap", "0", "--root-batch", "1", "--root-order", "index", "--ll-greed", "0"]
+        );
         // the child parses it back to the same configuration
         let cli = <crate::Cli as clap::Parser>::try_parse_from(std::iter::once("xtask".to_string()).chain(args));
         let Ok(crate::Cli { command: crate::Command::BenchOne(one) }) = cli else { panic!("does not parse") };

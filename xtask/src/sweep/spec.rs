@@ -2,7 +2,7 @@
 //! many instances per point, the limits. [`Experiment::tasks`] turns one into the
 //! deterministic task list that `run`, `--shard` and resume all agree on.
 
-use crate::bench_one::{Rule, Source};
+use crate::bench_one::{RootOrderName, Rule, Source};
 use crate::sweep::record::Params;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -107,10 +107,16 @@ pub struct SolverSpec {
     /// the solver's).
     #[serde(default)]
     pub root_cap: Option<u64>,
-    /// PB-ECBS's root batch (1: the root planned one agent at a time, as serial ECBS's;
-    /// default: the solver's).
+    /// PB-ECBS's root batch (1: the root planned one agent at a time; default: the
+    /// solver's).
     #[serde(default)]
     pub root_batch: Option<usize>,
+    /// PB-ECBS's root order: `index` or `shortest` (default: the solver's, shortest).
+    #[serde(default)]
+    pub root_order: Option<String>,
+    /// PB-ECBS's low-level FOCAL order (`mapf solve --ll-greed`; default: the solver's).
+    #[serde(default)]
+    pub ll_greed: Option<u32>,
     /// Low-level effort cap (0 = unlimited; default: the solver's).
     #[serde(default)]
     pub ll_cap: Option<u64>,
@@ -178,6 +184,18 @@ impl SolverSpec {
             },
             root_cap: self.root_cap,
             root_batch: self.root_batch,
+            root_order: match self.algo {
+                AlgoKind::PbEcbs => Some(
+                    self.root_order
+                        .clone()
+                        .unwrap_or_else(|| RootOrderName::of(pb_ecbs::DEFAULT_ROOT_ORDER).name().into()),
+                ),
+                _ => None,
+            },
+            ll_greed: match self.algo {
+                AlgoKind::PbEcbs => Some(self.ll_greed.unwrap_or(pb_ecbs::DEFAULT_GREED)),
+                _ => None,
+            },
             improve_s: self.improve_s.filter(|&t| t > 0.0),
             command: self.command.clone(),
         }
@@ -216,10 +234,19 @@ impl SolverSpec {
             let names: Vec<&str> = Rule::ALL.iter().map(|r| r.name()).collect();
             bail!("solver {name}: distribution {d:?} is for dp-ecbs and is one of {}", names.join(", "));
         }
-        if (self.alpha.is_some() || self.root_cap.is_some() || self.root_batch.is_some())
+        if (self.alpha.is_some()
+            || self.root_cap.is_some()
+            || self.root_batch.is_some()
+            || self.root_order.is_some()
+            || self.ll_greed.is_some())
             && self.algo != AlgoKind::PbEcbs
         {
-            bail!("solver {name}: alpha, root_cap and root_batch are for pb-ecbs");
+            bail!("solver {name}: alpha, root_cap, root_batch, root_order and ll_greed are for pb-ecbs");
+        }
+        if let Some(o) = &self.root_order
+            && RootOrderName::parse(o).is_none()
+        {
+            bail!("solver {name}: root_order {o:?} is index or shortest");
         }
         if self.root_batch == Some(0) {
             bail!("solver {name}: root_batch must be at least 1");
@@ -657,6 +684,11 @@ alpha = 4
         assert_eq!(e.solvers[1].params().distribution.as_deref(), Some("deterministic"));
         assert_eq!(e.solvers[2].params().alpha, Some(4));
         assert_eq!(e.solvers[2].params().distribution, None);
+        // PB-ECBS's records say its root order and greed, the solver's defaults if unset
+        assert_eq!(e.solvers[2].params().root_order.as_deref(), Some("shortest"));
+        assert_eq!(pb_ecbs::DEFAULT_ROOT_ORDER, pb_ecbs::RootOrder::Shortest);
+        assert_eq!(e.solvers[2].params().ll_greed, Some(pb_ecbs::DEFAULT_GREED));
+        assert_eq!((p.root_order, p.ll_greed), (None, None));
     }
 
     #[test]
@@ -717,6 +749,11 @@ alpha = 4
         assert!(edit("algo = \"ecbs\"", "algo = \"external\"\ncommand = \"run {map}\"").contains("{output}"));
         assert!(edit("algo = \"ecbs\"", "algo = \"lacam\"").contains("bad.toml"));
         assert!(edit("source = \"corner\"", "source = \"corner\"\nmap = \"x.map\"").contains("generated"));
+        assert!(edit("alpha = 4", "alpha = 4\nroot_order = \"random\"").contains("root_order"));
+        assert!(
+            edit("name = \"ecbs\"\nalgo = \"ecbs\"", "name = \"ecbs\"\nalgo = \"ecbs\"\nll_greed = 3")
+                .contains("for pb-ecbs")
+        );
     }
 
     #[test]
