@@ -11,7 +11,7 @@ use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::{Ecbs, EcbsConfig};
 use lowlevel::{ImproveConfig, Improving, threshold_of};
 use mapf_core::{Budget, Instance, Solver, Stats, generate, movingai, validate};
-use pb_ecbs::{PbConfig, PbEcbs};
+use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -92,41 +92,11 @@ pub struct SolverArgs {
     #[arg(long)]
     root_batch: Option<usize>,
     /// PB-ECBS's root order (default: the solver's, shortest first).
-    #[arg(long, value_enum)]
-    root_order: Option<RootOrderName>,
+    #[arg(long, value_parser = parse_root_order)]
+    root_order: Option<RootOrder>,
     /// PB-ECBS's low-level FOCAL order (`lowlevel::Query::greed`; default: the solver's).
     #[arg(long)]
     ll_greed: Option<u32>,
-}
-
-/// PB-ECBS's root order (`pb_ecbs::RootOrder`); the same names on a child's command
-/// line, in experiment files and in records.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum RootOrderName {
-    Index,
-    Shortest,
-}
-
-impl RootOrderName {
-    pub fn name(self) -> &'static str {
-        match self {
-            RootOrderName::Index => "index",
-            RootOrderName::Shortest => "shortest",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<RootOrderName> {
-        [RootOrderName::Index, RootOrderName::Shortest].into_iter().find(|r| r.name() == s)
-    }
-
-    /// The name of the library's order.
-    pub fn of(order: pb_ecbs::RootOrder) -> RootOrderName {
-        match order {
-            pb_ecbs::RootOrder::Index => RootOrderName::Index,
-            pb_ecbs::RootOrder::Shortest => RootOrderName::Shortest,
-        }
-    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -192,7 +162,7 @@ pub enum Algo {
         root_batch: Option<usize>,
         /// The root's order as given (`None`: the solver's default).
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        root_order: Option<RootOrderName>,
+        root_order: Option<RootOrder>,
         /// The low-level FOCAL order as given (`None`: the solver's default).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         ll_greed: Option<u32>,
@@ -230,6 +200,14 @@ impl Algo {
             }
         }
     }
+}
+
+/// `--root-order`: a [`RootOrder`] by name.
+fn parse_root_order(s: &str) -> std::result::Result<RootOrder, String> {
+    RootOrder::parse(s).ok_or_else(|| {
+        let names: Vec<&str> = RootOrder::ALL.iter().map(|r| r.name()).collect();
+        format!("{s:?} is not one of {}", names.join(", "))
+    })
 }
 
 impl SolverArgs {
@@ -370,11 +348,7 @@ impl RunConfig {
                 let root_batch = root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH);
                 // PB-ECBS's own low-level order unless given, as `mapf solve --algo pb-ecbs` has it
                 let ecbs = EcbsConfig { ll_greed: ll_greed.unwrap_or(pb_ecbs::DEFAULT_GREED), ..self.ecbs() };
-                let root_order = match root_order {
-                    None => pb_ecbs::DEFAULT_ROOT_ORDER,
-                    Some(RootOrderName::Index) => pb_ecbs::RootOrder::Index,
-                    Some(RootOrderName::Shortest) => pb_ecbs::RootOrder::Shortest,
-                };
+                let root_order = root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER);
                 let config =
                     PbConfig { ecbs, threads, alpha, root_effort_cap, root_batch, root_order, ..PbConfig::default() };
                 Box::new(PbEcbs::new(config))
@@ -687,16 +661,16 @@ mod tests {
             }
         );
         for other in [
-            SolverArgs { root_order: Some(RootOrderName::Index), ..args(AlgoName::DpEcbs, 2) },
+            SolverArgs { root_order: Some(RootOrder::Index), ..args(AlgoName::DpEcbs, 2) },
             SolverArgs { ll_greed: Some(0), ..args(AlgoName::Ecbs, 1) },
         ] {
             assert!(other.resolve().is_err(), "{other:?}");
         }
-        for r in [RootOrderName::Index, RootOrderName::Shortest] {
-            assert_eq!(RootOrderName::parse(r.name()), Some(r));
-            assert_eq!(clap::ValueEnum::to_possible_value(&r).expect("visible").get_name(), r.name());
+        for r in RootOrder::ALL {
+            assert_eq!(parse_root_order(r.name()), Ok(r));
             assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
         }
+        assert!(parse_root_order("random").unwrap_err().contains("index, shortest"));
         assert!(SolverArgs { root_batch: Some(0), ..args(AlgoName::PbEcbs, 2) }.resolve().is_err());
         assert!(SolverArgs { root_batch: Some(1), ..args(AlgoName::Ecbs, 1) }.resolve().is_err());
         assert!(args(AlgoName::Ecbs, 2).resolve().is_err());

@@ -45,11 +45,9 @@ pub fn plan_in_batches(
         after_batch(&cat, &out)?;
     }
     // back from planning order to agent order
-    let mut slots: Vec<Option<Found>> = (0..n).map(|_| None).collect();
-    for (&a, f) in order.iter().zip(out) {
-        slots[a] = Some(f);
-    }
-    Ok(slots.into_iter().map(|f| f.expect("the planning order is a permutation")).collect())
+    let mut by_agent: Vec<(usize, Found)> = order.iter().copied().zip(out).collect();
+    by_agent.sort_unstable_by_key(|&(a, _)| a);
+    Ok(by_agent.into_iter().map(|(_, f)| f).collect())
 }
 
 #[cfg(test)]

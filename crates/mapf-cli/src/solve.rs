@@ -440,11 +440,10 @@ mod tests {
             pb_ecbs::DEFAULT_ROOT_BATCH.to_string(),
             pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0).to_string(),
             pb_ecbs::DEFAULT_MIN_YIELD.to_string(),
-            "shortest".to_string(),
+            pb_ecbs::DEFAULT_ROOT_ORDER.name().to_string(),
         ] {
             assert!(help.contains(&format!("[default: {default}]")), "no [default: {default}] in {help}");
         }
-        assert_eq!(pb_ecbs::DEFAULT_ROOT_ORDER, pb_ecbs::RootOrder::Shortest, "the help says shortest");
         let greed = format!("[default: {} with pb-ecbs, 0 otherwise]", pb_ecbs::DEFAULT_GREED);
         assert!(help.contains(&greed), "no {greed} in {help}");
     }

@@ -99,11 +99,8 @@ fn parse_args() -> Result<Args, String> {
             "--greed" => a.greed = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--ecbs-greed" => a.ecbs_greed = value()?.parse().map_err(|e| bad(format!("{e}")))?,
             "--root-order" => {
-                a.root_order = match value()?.as_str() {
-                    "index" => RootOrder::Index,
-                    "shortest" => RootOrder::Shortest,
-                    v => return Err(bad(format!("{v} (index or shortest)"))),
-                }
+                let v = value()?;
+                a.root_order = RootOrder::parse(&v).ok_or_else(|| bad(format!("{v} (index or shortest)")))?;
             }
             other => return Err(format!("unknown flag {other}")),
         }

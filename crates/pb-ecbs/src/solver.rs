@@ -7,6 +7,7 @@ use crate::bypass::{ParallelBypass, PbCounters, PhaseParams};
 use ecbs_serial::ecbs::{precheck, run_with};
 use ecbs_serial::{EcbsConfig, Expander, Problem};
 use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver, Stats};
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -41,7 +42,8 @@ pub const DEFAULT_GREED: u32 = 33;
 
 /// The order in which the root plans the agents, each against those before it (within
 /// [`PbConfig::root_batch`]'s batches).
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum RootOrder {
     /// By index, as serial ECBS plans its root.
     Index,
@@ -51,6 +53,22 @@ pub enum RootOrder {
     /// them to pass before it may arrive. At warehouse 4000 agents the root's conflicts
     /// fell from 13,545 to 1,702 (docs/pb-ecbs.md, "Root order").
     Shortest,
+}
+
+impl RootOrder {
+    pub const ALL: [RootOrder; 2] = [RootOrder::Index, RootOrder::Shortest];
+
+    /// The name in experiment files, records and on command lines (as serde writes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            RootOrder::Index => "index",
+            RootOrder::Shortest => "shortest",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<RootOrder> {
+        RootOrder::ALL.into_iter().find(|r| r.name() == s)
+    }
 }
 
 /// Parameters of PB-ECBS.

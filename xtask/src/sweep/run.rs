@@ -3,7 +3,7 @@
 //! recorded (same id, same parameters, same time limit) is skipped, so a rerun resumes.
 
 use crate::bench_ecbs::child::{self, ChildOutcome, Supervised, describe_exit, tail};
-use crate::bench_one::{Algo, RootOrderName, Rule, RunConfig, Validation};
+use crate::bench_one::{Algo, Rule, RunConfig, Validation};
 use crate::runner::Environment;
 use crate::sweep::record::{Record, RunStatus, latest_per_task, read_records};
 use crate::sweep::spec::{AlgoKind, Experiment, InstanceRef, InstanceSource, Shard, SolverSpec, Task};
@@ -280,7 +280,7 @@ pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
                 root_cap: p.root_cap,
                 root_batch: p.root_batch,
                 // checked when the experiment was read
-                root_order: spec.root_order.as_deref().and_then(RootOrderName::parse),
+                root_order: spec.root_order.as_deref().and_then(pb_ecbs::RootOrder::parse),
                 ll_greed: spec.ll_greed,
             }
         }

@@ -2,9 +2,10 @@
 //! many instances per point, the limits. [`Experiment::tasks`] turns one into the
 //! deterministic task list that `run`, `--shard` and resume all agree on.
 
-use crate::bench_one::{RootOrderName, Rule, Source};
+use crate::bench_one::{Rule, Source};
 use crate::sweep::record::Params;
 use anyhow::{Context, Result, bail};
+use pb_ecbs::RootOrder;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -185,11 +186,9 @@ impl SolverSpec {
             root_cap: self.root_cap,
             root_batch: self.root_batch,
             root_order: match self.algo {
-                AlgoKind::PbEcbs => Some(
-                    self.root_order
-                        .clone()
-                        .unwrap_or_else(|| RootOrderName::of(pb_ecbs::DEFAULT_ROOT_ORDER).name().into()),
-                ),
+                AlgoKind::PbEcbs => {
+                    Some(self.root_order.clone().unwrap_or_else(|| pb_ecbs::DEFAULT_ROOT_ORDER.name().into()))
+                }
                 _ => None,
             },
             ll_greed: match self.algo {
@@ -244,7 +243,7 @@ impl SolverSpec {
             bail!("solver {name}: alpha, root_cap, root_batch, root_order and ll_greed are for pb-ecbs");
         }
         if let Some(o) = &self.root_order
-            && RootOrderName::parse(o).is_none()
+            && RootOrder::parse(o).is_none()
         {
             bail!("solver {name}: root_order {o:?} is index or shortest");
         }
