@@ -190,6 +190,30 @@ impl Expander {
         self.second = Some((join, scratch));
     }
 
+    /// Gives every scratch CAT that holds nothing yet (before the first expansion) a copy
+    /// of `from`, so that its first sync adds and removes only what differs instead of
+    /// building a whole table (PB-ECBS passes its phase's table).
+    /// With a second scratch both copies are made at once, by its `join`: a copy is
+    /// mostly page faults on fresh memory, which do not queue behind each other.
+    pub fn seed_cats(&mut self, from: &SyncedCat<SharedPath>) {
+        if from.is_empty() {
+            return;
+        }
+        assert_eq!(from.cat().cells(), self.problem.instance.grid.num_cells(), "a table of another grid");
+        let seed = |s: &mut Scratch| {
+            if s.cat.is_empty() {
+                s.cat = from.clone();
+            }
+        };
+        match self.second.as_mut() {
+            Some((join, second)) => {
+                let main = &mut self.main;
+                join(&mut || seed(main), &mut || seed(second));
+            }
+            None => seed(&mut self.main),
+        }
+    }
+
     /// Low-level expansions and generations so far.
     pub fn ll_counters(&self) -> lowlevel::Counters {
         let mut c = self.main.search.counters;
@@ -247,13 +271,19 @@ impl Expander {
         if let Some((join, second)) = self.second.as_mut() {
             let p = &*self.problem;
             let ([(a0, c0), (a1, c1)], cap) = (branches, self.effort_cap);
-            let main = &mut self.main;
-            main.prepare(p, &node, a0, c0);
-            second.prepare(p, &node, a1, c1);
+            let (main, node) = (&mut self.main, &node);
             let [r0, r1] = &mut ahead;
-            join(&mut || *r0 = Some(main.plan(p, a0 as usize, None, cap, budget)), &mut || {
-                *r1 = Some(second.plan(p, a1 as usize, None, cap, budget))
-            });
+            // Each side syncs its own CAT: the first sync builds a whole table.
+            join(
+                &mut || {
+                    main.prepare(p, node, a0, c0);
+                    *r0 = Some(main.plan(p, a0 as usize, None, cap, budget));
+                },
+                &mut || {
+                    second.prepare(p, node, a1, c1);
+                    *r1 = Some(second.plan(p, a1 as usize, None, cap, budget));
+                },
+            );
             self.counters.ll_searches += 2;
         }
         for (i, (agent, constraint)) in branches.into_iter().enumerate() {

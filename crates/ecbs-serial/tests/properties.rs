@@ -587,16 +587,40 @@ fn improving_keeps_plans_valid_bounded_and_never_worse() {
     assert!(t.lowered * 20 >= t.solved && t.to_opt > 0, "the improvement should lower some plans: {t:?}");
 }
 
+/// A step that, before the first expansion, seeds the expander's CATs with a table of
+/// the node's paths without agent 0's (as PB-ECBS seeds them with its phase's table, which
+/// lacks the last round's picks).
+struct SeedOnce(bool);
+
+impl ecbs_serial::BeforeExpand for SeedOnce {
+    fn before_expand(
+        &mut self,
+        node: &mut ecbs_serial::HlNode,
+        _: u64,
+        ex: &mut ecbs_serial::Expander,
+        _: &Budget,
+    ) -> Result<(), mapf_core::Stop> {
+        if !std::mem::replace(&mut self.0, true) {
+            let mut cat = lowlevel::SyncedCat::new(ex.problem.instance.grid.num_cells());
+            cat.sync(&node.paths, Some(0), Arc::ptr_eq);
+            ex.seed_cats(&cat);
+        }
+        Ok(())
+    }
+}
+
 /// An expander that plans both children of a split at once (`rayon::join` on a 2-thread
 /// pool, as PB-ECBS uses it) runs the same search as the serial one: the same plan, the
 /// same high-level expansions and bypasses, for every configuration on the larger grids.
+/// So does one whose CATs were seeded with a table that differs from the node's
+/// ([`SeedOnce`]), serial or with both children at once.
 #[test]
 fn children_planned_in_parallel_give_the_serial_search() {
     use ecbs_serial::ecbs::run_with;
     use ecbs_serial::{Expander, NoHook, Problem};
     use mapf_core::Stats;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
-    let run = |inst: &Instance, config: &EcbsConfig, parallel: bool| {
+    let run = |inst: &Instance, config: &EcbsConfig, parallel: bool, seeded: bool| {
         let problem = Arc::new(Problem::new(inst.clone(), config.w).with_greed(config.ll_greed));
         let mut ex = Expander::new(problem, config.bypass, config.ll_effort_cap);
         ex.choice = config.choice;
@@ -607,7 +631,11 @@ fn children_planned_in_parallel_give_the_serial_search() {
         }
         let mut stats = Stats::default();
         let budget = Budget::unlimited().with_expansions(CAP);
-        let outcome = pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut NoHook));
+        let outcome = if seeded {
+            pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut SeedOnce(false)))
+        } else {
+            pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut NoHook))
+        };
         // With the children planned at once, every split runs both searches (after the
         // root's one per agent), also when the first child is adopted by bypass.
         let both = ex.counters.ll_searches == inst.num_agents() as u64 + 2 * ex.counters.expanded;
@@ -617,10 +645,16 @@ fn children_planned_in_parallel_give_the_serial_search() {
     let result = runner(LARGE_CASES / 3).run(&cases(6..=8, 0.8, 2..=10, true), |case| {
         let inst = case.instance();
         for config in large_configs() {
-            let (serial, _) = run(&inst, &config, false);
-            let (parallel, both_ran) = run(&inst, &config, true);
+            let (serial, _) = run(&inst, &config, false, false);
+            let (parallel, both_ran) = run(&inst, &config, true, false);
             if serial != parallel || !both_ran {
                 return fail(format!("{config:?}: serial {serial:?}, parallel children {parallel:?} ({both_ran})"));
+            }
+            for parallel in [false, true] {
+                let (seeded, _) = run(&inst, &config, parallel, true);
+                if seeded != serial {
+                    return fail(format!("{config:?}: serial {serial:?}, seeded (parallel {parallel}) {seeded:?}"));
+                }
             }
             let mut s = seen.borrow_mut();
             s.0 += 1;

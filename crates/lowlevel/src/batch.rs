@@ -7,8 +7,10 @@ use rayon::prelude::*;
 
 /// Plans the agents in `order` (a permutation of `0..n`) in consecutive batches of
 /// `batch` (at least 1): every agent of a batch against the paths of all batches before
-/// it, through one CAT that is frozen while the batch's searches run in parallel on the
-/// current rayon pool and then takes the batch's paths. Agents of one batch do not see
+/// it, through `cat` (normally empty at the start; what it holds is avoided too), which
+/// is frozen while the batch's searches run in parallel on the current rayon pool and
+/// then takes the batch's paths. It ends holding every planned path (on a failure,
+/// those of the batches before), so a caller can keep using the table. Agents of one batch do not see
 /// each other. The batches depend on `order` and `batch` only, not on the thread count,
 /// so neither does the result; `batch = 1` with `order = 0..n` is serial ECBS's root
 /// (each agent sees every agent before it).
@@ -21,7 +23,7 @@ use rayon::prelude::*;
 /// If `order` is not a permutation of `0..order.len()`.
 pub fn plan_in_batches(
     order: &[usize],
-    cells: usize,
+    cat: &mut Cat,
     batch: usize,
     plan: impl Fn(usize, &Cat) -> Result<Found, Failure> + Sync,
     mut after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
@@ -32,17 +34,16 @@ pub fn plan_in_batches(
         assert!(a < n && !std::mem::replace(&mut seen[a], true), "the planning order is not a permutation (agent {a})");
     }
     let batch = batch.max(1);
-    let mut cat = Cat::new(cells);
     let mut out: Vec<Found> = Vec::with_capacity(n);
     for chunk in order.chunks(batch) {
-        let frozen = &cat;
+        let frozen = &*cat;
         let found: Vec<Result<Found, Failure>> = chunk.par_iter().with_max_len(1).map(|&a| plan(a, frozen)).collect();
         for f in found {
             let f = f?;
             cat.add_path(&f.path);
             out.push(f);
         }
-        after_batch(&cat, &out)?;
+        after_batch(cat, &out)?;
     }
     // back from planning order to agent order
     let mut by_agent: Vec<(usize, Found)> = order.iter().copied().zip(out).collect();
@@ -105,14 +106,16 @@ mod tests {
             };
             let mut batches = 0;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut table = Cat::new(self.grid.num_cells());
             let out = pool.install(|| {
-                plan_in_batches(&self.order, self.grid.num_cells(), batch, plan, |cat, done| {
+                plan_in_batches(&self.order, &mut table, batch, plan, |cat, done| {
                     batches += 1;
                     assert_eq!(cat.len(), done.len(), "the CAT holds every path planned so far");
                     Ok(())
                 })
             });
             assert_eq!(batches, AGENTS.div_ceil(batch.max(1)));
+            assert_eq!(table.len(), AGENTS, "the table is left holding every path");
             let out = out.unwrap();
             for (a, f) in out.iter().enumerate() {
                 assert_eq!((f.path[0], *f.path.last().unwrap()), (self.starts[a], self.goals[a]));
@@ -148,7 +151,7 @@ mod tests {
     #[should_panic(expected = "not a permutation")]
     fn an_order_that_is_not_a_permutation_is_refused_up_front() {
         let never = |_: usize, _: &Cat| -> Result<Found, Failure> { unreachable!("nothing is planned") };
-        let _ = plan_in_batches(&[0, 2, 2], 4, 1, never, |_, _| Ok(()));
+        let _ = plan_in_batches(&[0, 2, 2], &mut Cat::new(4), 1, never, |_, _| Ok(()));
     }
 
     #[test]

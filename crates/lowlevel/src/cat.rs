@@ -44,6 +44,11 @@ impl Cat {
         }
     }
 
+    /// The number of cells of the grid it was made for.
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
     /// Number of timesteps with dense occupancy stored.
     pub fn horizon(&self) -> usize {
         self.vertex.len() / self.cells.max(1)
@@ -78,6 +83,16 @@ impl Cat {
         self.rest_count[r] += 1;
         self.rest_from[r] = self.rest_from[r].min(path.len() as u32);
         self.paths += 1;
+    }
+
+    /// Makes room for paths of up to `max_len` positions with `moves` moves in all, so
+    /// that adding them does not grow the tables step by step.
+    pub fn reserve(&mut self, max_len: usize, moves: usize) {
+        if max_len > self.horizon() {
+            self.vertex.resize(max_len * self.cells, 0);
+            self.occupied.resize(self.vertex.len().div_ceil(64), 0);
+        }
+        self.moves.reserve(moves.saturating_sub(self.moves.len()));
     }
 
     /// Removes a path previously added (the exact same cells).
@@ -165,8 +180,9 @@ impl Cat {
 }
 
 /// A [`Cat`] kept equal to a set of shared paths by diffing pointers: syncing to a node
-/// that differs from the last one in a few paths costs only those paths.
-#[derive(Debug)]
+/// that differs from the last one in a few paths costs only those paths. A clone copies
+/// the table, which is much cheaper than building it again.
+#[derive(Clone, Debug)]
 pub struct SyncedCat<P> {
     cat: Cat,
     current: Vec<Option<P>>,
@@ -177,12 +193,38 @@ impl<P: AsRef<[Cell]> + Clone> SyncedCat<P> {
         SyncedCat { cat: Cat::new(cells), current: Vec::new() }
     }
 
+    /// Takes over `cat`, which must hold exactly `paths` (added path by path, e.g. by
+    /// [`crate::plan_in_batches`]), so that the next sync costs only what differs.
+    ///
+    /// # Panics
+    /// If `cat` does not hold as many paths as `paths` has non-empty ones.
+    pub fn holding(cat: Cat, paths: &[P]) -> Self {
+        let held = paths.iter().filter(|p| !p.as_ref().is_empty()).count();
+        assert_eq!(cat.len(), held, "the table does not hold these paths");
+        SyncedCat { cat, current: paths.iter().map(|p| Some(p.clone())).collect() }
+    }
+
+    /// Whether the table holds no path (as before its first sync).
+    pub fn is_empty(&self) -> bool {
+        self.cat.is_empty()
+    }
+
     /// Makes the table hold exactly `paths`, except agent `skip` (if any). `same` tells
     /// whether two paths are the same object (e.g. `Arc::ptr_eq`).
     pub fn sync(&mut self, paths: &[P], skip: Option<usize>, same: impl Fn(&P, &P) -> bool) -> &Cat {
         if self.current.len() != paths.len() {
             self.cat.clear();
             self.current = vec![None; paths.len()];
+        }
+        if self.cat.is_empty() {
+            // A whole table to build: size it once.
+            let (mut longest, mut moves) = (0, 0);
+            for p in paths {
+                let p = p.as_ref();
+                longest = longest.max(p.len());
+                moves += p.windows(2).filter(|m| m[0] != m[1]).count();
+            }
+            self.cat.reserve(longest, moves);
         }
         for (a, p) in paths.iter().enumerate() {
             let want = if Some(a) == skip { None } else { Some(p) };
@@ -279,6 +321,18 @@ mod tests {
         // the table equals one built from scratch
         let mut fresh = Cat::new(4);
         fresh.add_path(&b2);
+        // one taken over from a table built path by path syncs as one built by syncing
+        let mut built = Cat::new(4);
+        built.add_path(&a);
+        built.add_path(&b);
+        let mut taken = SyncedCat::holding(built, &[a.clone(), b.clone()]);
+        taken.sync(&[a.clone(), b2.clone()], Some(0), same);
+        for t in 0..4 {
+            for c in 0..4 {
+                assert_eq!(taken.cat().vertex_count(Cell(c), t), fresh.vertex_count(Cell(c), t));
+            }
+        }
+        assert_eq!(taken.cat().moves, fresh.moves);
         for t in 0..4 {
             for c in 0..4 {
                 assert_eq!(s.cat().vertex_count(Cell(c), t), fresh.vertex_count(Cell(c), t));

@@ -7,6 +7,9 @@ use rayon::prelude::*;
 /// Distance value of a cell that cannot reach the goal.
 pub const UNREACHABLE: u32 = u32::MAX;
 
+/// The most tables one rayon task builds in [`build_all`].
+const DIST_TABLES_PER_TASK: usize = 8;
+
 /// Shortest 4-connected distance from every cell to one goal.
 #[derive(Clone, Debug)]
 pub struct DistTable {
@@ -88,7 +91,10 @@ fn bfs_into<D: Copy + PartialEq + TryFrom<usize>>(grid: &Grid, goal: Cell, none:
 
 /// One table per goal, built in parallel with rayon.
 pub fn build_all(grid: &Grid, goals: &[Cell]) -> Vec<DistTable> {
-    goals.par_iter().map(|&g| DistTable::bfs(grid, g)).collect()
+    // Short pieces: rayon's default split leaves a few long runs of goals that an idle
+    // thread cannot take over (warehouse, 2000 goals, 2 threads: one thread built the
+    // last ~100 ms of tables alone).
+    goals.par_iter().with_max_len(DIST_TABLES_PER_TASK).map(|&g| DistTable::bfs(grid, g)).collect()
 }
 
 #[cfg(test)]

@@ -221,9 +221,18 @@ impl ParallelBypass {
             // stable: ties keep index order
             order.sort_by_key(|&a| p.dist[a].get(p.instance.starts[a]));
         }
-        let found = plan_in_batches(&order, p.instance.grid.num_cells(), self.root_batch, plan, check)?;
+        let mut table = Cat::new(p.instance.grid.num_cells());
+        // Every path moves at least its distance, and most paths are about that long:
+        // sized once, the table does not grow and rehash between batches (the serial part).
+        let dists = (0..n).map(|a| p.dist[a].get(p.instance.starts[a]) as usize);
+        let (longest, moves) = dists.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
+        table.reserve(longest, moves);
+        let found = plan_in_batches(&order, &mut table, self.root_batch, plan, check)?;
         let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
         let paths: Vec<SharedPath> = found.into_iter().map(|f| f.path.into()).collect();
+        // The root's table becomes the rounds' frozen CAT: their first sync then costs
+        // only the picked agents, not a whole table built again on one thread.
+        self.cat = SyncedCat::holding(table, &paths);
         self.counters.root_searches = n as u64;
         self.counters.root_ll_expanded = self.ll_counters().expanded;
         let conflicts = self.counter.count(&paths);
@@ -448,6 +457,9 @@ impl BeforeExpand for ParallelBypass {
             }
         };
         self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
+        // The expansion that follows syncs its CATs to this node: copies of this one
+        // differ from it in the last round's picks only.
+        ex.seed_cats(&self.cat);
         // A phase whose candidates mostly fail repeats searches the ECBS step would make
         // anyway (an agent's path changes mostly when a split replans it): stop paying.
         let (tried, adopted) = (self.counters.searches - searches, self.counters.accepted - accepted);
