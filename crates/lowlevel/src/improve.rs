@@ -1,7 +1,7 @@
 //! Improving a valid plan after the search (large-neighbourhood replanning, in the
 //! manner of MAPF-LNS, Li et al. 2021): take a few agents out, plan them again one after
 //! another, each on a shortest path that collides with nobody left in the plan
-//! ([`ShortestSafe`]), keep the new paths when their costs sum to less, and put the old
+//! (safe-interval search, [`Sipp`]), keep the new paths when their costs sum to less, and put the old
 //! ones back otherwise. The plan stays valid after every step and its SOC never rises,
 //! so a bound `SOC <= w * LB` proven by the search still holds.
 //!
@@ -18,7 +18,8 @@
 
 use crate::dist::{DistTable, build_all, table_bytes};
 use crate::per_thread::PerThread;
-use crate::reserve::{DENSE_STATES, Reservations, Safe, ShortestSafe};
+use crate::reserve::{DENSE_STATES, Reservations, Safe};
+use crate::sipp::Sipp;
 use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
 use rand_chacha::ChaCha8Rng;
@@ -26,8 +27,11 @@ use rand_core::SeedableRng;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
-/// Expansions one replanning search may spend.
-pub const SEARCH_EXPANSIONS: u64 = 20_000;
+/// Expansions (safe intervals) one replanning search may spend. Measured with
+/// `improvebench` on PB-ECBS's plan for 4000 warehouse agents, 12 s on 2 threads: 5000,
+/// 10,000, 20,000 and 40,000 end at SOC / LB 1.0237, 1.0230, 1.0217 and 1.0216 (cheaper
+/// paths for single agents mostly need long searches), 80,000 no better.
+pub const SEARCH_EXPANSIONS: u64 = 40_000;
 
 /// The default group size ([`ImproveConfig::group`]).
 pub const DEFAULT_GROUP: usize = 8;
@@ -263,7 +267,7 @@ fn passers(
 /// One thread's scratch: its own copy of the plan's reservation table and a search.
 struct Worker {
     table: Reservations,
-    search: ShortestSafe,
+    search: Sipp,
 }
 
 /// Groups replanned at once, in the manner of PB-ECBS's parallel bypass: the round's
@@ -306,7 +310,7 @@ const GROUPS_PER_THREAD: usize = 4;
 
 impl Round {
     fn new(table: Reservations, threads: usize) -> Round {
-        let workers = PerThread::new(threads, || Worker { table: table.clone(), search: ShortestSafe::new() });
+        let workers = PerThread::new(threads, || Worker { table: table.clone(), search: Sipp::new() });
         Round { workers, groups: Vec::new() }
     }
 
@@ -461,8 +465,9 @@ fn replan(
 
 /// An estimate of the bytes [`improve`] and the distance tables it needs hold on
 /// `instance` from `solution` with `threads` threads: the tables, and per thread the
-/// reservation table (its dense part, the hashed states past it, and the occupancy bits
-/// for paths up to twice the longest) and one search's visited stamps, nodes and buckets.
+/// reservation table (its dense part, the hashed states past it, the occupancy bits for
+/// paths up to twice the longest, and the cells' timelines) and one search's states,
+/// nodes and buckets (about four states per expansion at most).
 pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize) -> u64 {
     let cells = instance.grid.num_cells() as u64;
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
@@ -470,10 +475,10 @@ pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize)
     let longest = solution.paths.iter().map(|p| p.len() as u64).max().unwrap_or(0);
     let window = 2 * longest + 16;
     let dense = 4 * (DENSE_STATES as u64).min(window * cells);
-    let reservations = dense + 16 * states + cells * window / 8 + 8 * cells;
+    // hashed states 16, timeline entries 8 (twice, for the vectors' spare room)
+    let reservations = dense + 32 * states + cells * window / 8 + 8 * cells + 24 * cells;
     // A search's time limit is at most the plan's horizon plus the cells.
-    let stamps = 4 * (DENSE_STATES as u64).min((window + cells) * cells);
-    let search = stamps + 5 * SEARCH_EXPANSIONS * 12 + 24 * (window + cells);
+    let search = 8 * cells + 4 * SEARCH_EXPANSIONS * (12 + 20 + 4) + 24 * (window + cells);
     tables + threads.max(1) as u64 * (reservations + search)
 }
 
@@ -657,7 +662,7 @@ mod tests {
     }
 
     /// A valid plan on a random `side` x `side` map: agents planned one after another
-    /// with [`ShortestSafe`] (those that find no path within a generous limit are left
+    /// with [`ShortestSafe`](crate::reserve::ShortestSafe) (those that find no path within a generous limit are left
     /// out), each after waiting a random while at its start so that there is something to
     /// improve.
     fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
@@ -666,7 +671,7 @@ mod tests {
         let (starts, goals) = random_agents(&grid, agents, seed).unwrap();
         let dist = crate::build_all(&grid, &goals);
         let mut table = Reservations::new(grid.num_cells(), 64);
-        let mut search = ShortestSafe::new();
+        let mut search = crate::reserve::ShortestSafe::new();
         let (mut s, mut g, mut paths) = (Vec::new(), Vec::new(), Vec::new());
         for a in 0..agents {
             let Safe::Path(p) = search.search(&grid, &dist[a], (starts[a], goals[a]), &table, 400, 1_000_000) else {

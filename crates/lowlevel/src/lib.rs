@@ -10,6 +10,7 @@ pub mod focal;
 pub mod improve;
 pub mod per_thread;
 pub mod reserve;
+pub mod sipp;
 
 pub use batch::plan_in_batches;
 pub use cat::{Cat, SyncedCat};
@@ -19,3 +20,4 @@ pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
 pub use improve::{ImproveConfig, Improving, improve};
 pub use per_thread::PerThread;
 pub use reserve::{Reservations, Safe, ShortestSafe};
+pub use sipp::Sipp;

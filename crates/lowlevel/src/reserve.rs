@@ -34,9 +34,12 @@ pub struct Reservations {
     /// get longer): the common answer "nobody there" without a hash probe.
     busy: Vec<u64>,
     /// Per cell: `(from t, agent)` of the agent that rests there for good.
-    resting: Vec<(u32, u32)>,
+    pub(crate) resting: Vec<(u32, u32)>,
+    /// Per cell, `(t, agent)` of every moving state on it, by time: the gaps are the
+    /// cell's safe intervals ([`crate::sipp`]).
+    pub(crate) timeline: Vec<Vec<(u32, u32)>>,
     /// An upper bound on every `t` an agent moves at (never lowered).
-    horizon: u32,
+    pub(crate) horizon: u32,
 }
 
 impl Reservations {
@@ -51,6 +54,7 @@ impl Reservations {
             moving: HashMap::new(),
             busy: Vec::new(),
             resting: vec![(u32::MAX, NOBODY); cells],
+            timeline: vec![Vec::new(); cells],
             horizon: 0,
         }
     }
@@ -105,6 +109,9 @@ impl Reservations {
                 None => self.moving.insert(state_key(c, t), agent).unwrap_or(NOBODY),
             };
             debug_assert_eq!(prev, NOBODY, "vertex conflict at {c:?}, t = {t}");
+            let times = &mut self.timeline[c.idx()];
+            let at = times.partition_point(|&(x, _)| x < t);
+            times.insert(at, (t, agent));
         }
         let last = path[end];
         debug_assert_eq!(self.resting[last.idx()].1, NOBODY, "two agents rest on {last:?}");
@@ -133,6 +140,10 @@ impl Reservations {
             };
             if mine {
                 self.set_bit(c, t, false);
+                let times = &mut self.timeline[c.idx()];
+                if let Ok(at) = times.binary_search_by_key(&t, |&(x, _)| x) {
+                    times.remove(at);
+                }
             }
         }
         let last = path[end];
@@ -154,7 +165,7 @@ impl Reservations {
     /// Whether someone is at `cell` at time `t` (no agent lookup: one bit, or the
     /// resting cell).
     #[inline]
-    fn taken(&self, cell: Cell, t: u32) -> bool {
+    pub(crate) fn taken(&self, cell: Cell, t: u32) -> bool {
         self.resting[cell.idx()].0 <= t || self.bit(cell, t)
     }
 
@@ -172,10 +183,17 @@ impl Reservations {
             && self.mover(to, t).is_some_and(|x| self.occupant(from, t + 1) == Some(x))
     }
 
+    /// `limit` (an arrival time) cut to what a shortest path can need: once nobody moves
+    /// any more, a shortest path needs fewer steps than there are cells, so no later
+    /// arrival is ever the shortest.
+    pub(crate) fn search_limit(&self, limit: u32, cells: usize) -> u32 {
+        limit.min(self.horizon.saturating_add(cells as u32).saturating_add(1))
+    }
+
     /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
     /// passes it).
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {
-        (0..=self.horizon).rev().find(|&t| self.bit(cell, t))
+        self.timeline[cell.idx()].last().map(|&(t, _)| t)
     }
 
     /// Whether an agent on `path` (non-empty, resting on its last cell from its last
@@ -188,6 +206,46 @@ impl Reservations {
             && !path.windows(2).enumerate().any(|(t, m)| self.blocked(m[0], m[1], t as u32))
             && self.resting[goal.idx()].1 == NOBODY
             && self.last_pass(goal).is_none_or(|t| t < end as u32)
+    }
+}
+
+/// OPEN of a search by integer `f` up to a limit: a stack per value. The heuristics are
+/// consistent, so the lowest non-empty bucket only moves up; the node pushed last (a
+/// child of the last expansion: the deepest) comes out first among equal `f`.
+#[derive(Debug, Default)]
+pub(crate) struct Buckets {
+    lists: Vec<Vec<u32>>,
+    /// The buckets the current search may fill (`0..used`).
+    used: usize,
+    lowest: usize,
+}
+
+impl Buckets {
+    /// Empties the queue for values `0..=max_f`.
+    pub(crate) fn reset(&mut self, max_f: u32) {
+        for b in &mut self.lists[..self.used] {
+            b.clear();
+        }
+        self.used = max_f as usize + 1;
+        if self.lists.len() < self.used {
+            self.lists.resize_with(self.used, Vec::new);
+        }
+        self.lowest = 0;
+    }
+
+    /// Pushes node `id` with value `f` (at most the `max_f` of the last reset).
+    #[inline]
+    pub(crate) fn push(&mut self, f: u32, id: u32) {
+        self.lists[f as usize].push(id);
+    }
+
+    /// A node of the lowest value, the last pushed among them.
+    #[inline]
+    pub(crate) fn pop(&mut self) -> Option<u32> {
+        while self.lowest < self.used && self.lists[self.lowest].is_empty() {
+            self.lowest += 1;
+        }
+        self.lists.get_mut(self.lowest).and_then(|b| b.pop())
     }
 }
 
@@ -215,14 +273,9 @@ pub enum Safe {
 #[derive(Debug)]
 pub struct ShortestSafe {
     nodes: Vec<Node>,
-    /// The buckets the last search may have filled (`0..used`).
-    used: usize,
     /// At most this many states in the dense part of the visited table.
     dense_cap: usize,
-    /// OPEN as buckets by `f` (the heuristic is consistent, so the lowest non-empty
-    /// bucket only moves up); each bucket is a stack, so the node pushed last (a child
-    /// of the last expansion: the deepest) comes out first among equal `f`.
-    buckets: Vec<Vec<u32>>,
+    open: Buckets,
     /// Generated states: `stamp[t * cells + cell] == generation` for `t < window`, the
     /// rest in `seen`.
     stamp: Vec<u32>,
@@ -249,9 +302,8 @@ impl ShortestSafe {
     pub fn with_dense_cap(cap: usize) -> ShortestSafe {
         ShortestSafe {
             nodes: Vec::new(),
-            used: 0,
             dense_cap: cap,
-            buckets: Vec::new(),
+            open: Buckets::default(),
             stamp: Vec::new(),
             generation: 0,
             cells: 0,
@@ -273,17 +325,9 @@ impl ShortestSafe {
         max_expansions: u64,
     ) -> Safe {
         let cells = grid.num_cells();
-        // Once nobody moves any more, a shortest path needs fewer steps than there are
-        // cells: no later arrival is ever the shortest.
-        let limit = limit.min(table.horizon.saturating_add(cells as u32).saturating_add(1));
+        let limit = table.search_limit(limit, cells);
         self.nodes.clear();
-        for b in &mut self.buckets[..self.used] {
-            b.clear();
-        }
-        self.used = limit as usize + 1;
-        if self.buckets.len() < self.used {
-            self.buckets.resize_with(self.used, Vec::new);
-        }
+        self.open.reset(limit);
         self.seen.clear();
         let window = (limit as usize + 1).min(self.dense_cap / cells.max(1));
         if self.cells != cells || self.generation == u32::MAX {
@@ -312,7 +356,7 @@ impl ShortestSafe {
             }
             let id = s.nodes.len() as u32;
             s.nodes.push(Node { cell, t, parent });
-            s.buckets[f as usize].push(id);
+            s.open.push(f, id);
         };
         // Marks `(cell, t)` generated; returns whether it was new.
         let first_visit = |s: &mut ShortestSafe, cell: Cell, t: u32| -> bool {
@@ -328,12 +372,7 @@ impl ShortestSafe {
         first_visit(self, start, 0);
         push(self, start, 0, u32::MAX);
         let mut expanded = 0u64;
-        let mut lowest = 0usize;
-        loop {
-            while lowest < self.buckets.len() && self.buckets[lowest].is_empty() {
-                lowest += 1;
-            }
-            let Some(id) = self.buckets.get_mut(lowest).and_then(|b| b.pop()) else { break };
+        while let Some(id) = self.open.pop() {
             let Node { cell, t, .. } = self.nodes[id as usize];
             if cell == goal && t >= earliest {
                 self.expanded += expanded;
@@ -641,10 +680,48 @@ mod tests {
                     assert_eq!(got, expected, "case {case}: {}x{}, limit {limit}", grid.width(), grid.height());
                 }
             }
+            let mut sipp = crate::sipp::Sipp::new();
+            for _ in 0..2 {
+                let got = match sipp.search(&grid, &dist, (s, g), &table, limit, 1_000_000) {
+                    Safe::Path(p) => {
+                        assert_eq!((p[0], *p.last().unwrap()), (s, g));
+                        assert!(p.windows(2).all(|m| m[0] == m[1] || grid.adjacent(m[0], m[1])), "case {case}: {p:?}");
+                        assert!(table.admits(&p), "case {case}: SIPP's {p:?} collides");
+                        Some(p.len() as u32 - 1)
+                    }
+                    Safe::NoPath => None,
+                    Safe::GaveUp => panic!("case {case}: SIPP gave up"),
+                };
+                assert_eq!(got, expected, "case {case}: SIPP, {}x{}, limit {limit}", grid.width(), grid.height());
+            }
             compared += 1;
             found += u32::from(expected.is_some());
         }
         assert!(compared > 100 && found > 30 && found < compared, "{compared} compared, {found} with a path");
+    }
+
+    #[test]
+    fn timelines_follow_inserts_and_removes() {
+        let mut rand = xorshift(0x1234_5678_9ABC_DEF1);
+        for case in 0..100 {
+            let grid = small_grid(&mut rand, 6);
+            if grid.num_cells() < 4 {
+                continue;
+            }
+            let (mut table, paths) = plan_others(&grid, &mut rand, 5, case % 3, 30);
+            let mut fresh = Reservations::new(grid.num_cells(), case % 3);
+            for (a, p) in paths.iter().enumerate() {
+                if rand(2) == 0 {
+                    table.remove(a as u32, p);
+                } else {
+                    fresh.insert(a as u32, p);
+                }
+            }
+            assert_eq!(table.timeline, fresh.timeline, "case {case}");
+            for c in 0..grid.num_cells() as u32 {
+                assert_eq!(table.last_pass(Cell(c)), fresh.last_pass(Cell(c)), "case {case}");
+            }
+        }
     }
 
     #[test]

@@ -80,7 +80,7 @@ fn run() -> Result<(), String> {
         soc(&plan),
         soc(&plan) as f64 / lb as f64
     );
-    println!("rep threads      SOC  SOC/LB  tried   kept clashed  tried/s");
+    println!("rep threads      SOC  SOC/LB  tried   kept clashed  tried/s  exp/try");
     let setting = Setting { grid: &inst.grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
     for rep in 0..reps {
         for &n in &threads {
@@ -93,12 +93,13 @@ fn run() -> Result<(), String> {
             let after = soc(&paths);
             let valid = validate(&inst, &Solution::new(paths)).is_empty();
             println!(
-                "{rep:>3} {n:>7} {after:>8} {:>7.4} {:>6} {:>6} {:>7} {:>8.0}{}",
+                "{rep:>3} {n:>7} {after:>8} {:>7.4} {:>6} {:>6} {:>7} {:>8.0} {:>8.0}{}",
                 after as f64 / lb as f64,
                 f.tried,
                 f.kept,
                 f.clashed,
                 f.tried as f64 / secs,
+                f.expanded as f64 / f.tried.max(1) as f64,
                 if valid { "" } else { "  INVALID" }
             );
             if !valid {

@@ -1,0 +1,257 @@
+//! Safe-interval path planning (SIPP; Phillips and Likhachev, 2011) among reserved
+//! paths: the same answers as [`ShortestSafe`](crate::reserve::ShortestSafe), a shortest
+//! path that collides with nobody in a [`Reservations`] table and after which nobody
+//! passes the goal, from far fewer states.
+//!
+//! A cell's safe intervals are the gaps between the times someone stands on it (its
+//! timeline) and before an agent comes to rest on it for good. A search state is a cell
+//! and one of its safe intervals, reached at the earliest time possible: waiting inside
+//! an interval is free to choose, so the states of every wait of space-time A* collapse
+//! into one. From `(u, [lo, hi])` reached at `g`, a move to a neighbour `v` may leave at
+//! any time in `g..=hi`; it arrives in each safe interval of `v` that overlaps
+//! `g + 1..=hi + 1`, at the earliest time that is not a swap with someone coming the
+//! other way. Arrivals are earliest per state, so A* on them (the heuristic is the same
+//! as `ShortestSafe`'s, consistent) finds a shortest path.
+
+use crate::dist::{DistTable, UNREACHABLE};
+use crate::reserve::{Buckets, Reservations, Safe};
+use mapf_core::{Cell, Grid};
+
+const NONE: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    cell: Cell,
+    /// The arrival time.
+    t: u32,
+    /// The last time of the node's safe interval (`u32::MAX`: for good).
+    hi: u32,
+    /// The node's state in [`Seen`].
+    state: u32,
+    parent: u32,
+}
+
+/// The earliest arrival found per state (cell, safe interval) in the current search: per
+/// cell (stamped with the search's generation) a short list of the intervals reached,
+/// dense and small enough to stay in cache, where a hash map missed on every probe.
+#[derive(Debug, Default)]
+struct Seen {
+    generation: u32,
+    /// Per cell: `(generation, first entry)`.
+    head: Vec<(u32, u32)>,
+    /// `(interval start, earliest arrival, next entry of the cell)`.
+    entries: Vec<(u32, u32, u32)>,
+}
+
+impl Seen {
+    fn reset(&mut self, cells: usize) {
+        if self.head.len() != cells || self.generation == u32::MAX {
+            self.head.clear();
+            self.head.resize(cells, (0, NONE));
+            self.generation = 0;
+        }
+        self.generation += 1;
+        self.entries.clear();
+    }
+
+    /// The state of `cell`'s interval starting at `lo` (made on first sight, with no
+    /// arrival yet: `u32::MAX`).
+    fn state(&mut self, cell: Cell, lo: u32) -> u32 {
+        let (stamp, first) = &mut self.head[cell.idx()];
+        if *stamp != self.generation {
+            *stamp = self.generation;
+            *first = NONE;
+        }
+        let mut at = *first;
+        while at != NONE {
+            let (l, _, next) = self.entries[at as usize];
+            if l == lo {
+                return at;
+            }
+            at = next;
+        }
+        let id = self.entries.len() as u32;
+        self.entries.push((lo, u32::MAX, *first));
+        *first = id;
+        id
+    }
+
+    fn arrival(&self, state: u32) -> u32 {
+        self.entries[state as usize].1
+    }
+
+    fn set_arrival(&mut self, state: u32, t: u32) {
+        self.entries[state as usize].1 = t;
+    }
+}
+
+/// SIPP among reserved paths, with reusable scratch space.
+#[derive(Debug, Default)]
+pub struct Sipp {
+    nodes: Vec<Node>,
+    /// OPEN by `f`, the deepest first among equal `f`.
+    open: Buckets,
+    seen: Seen,
+    /// Expansions over all searches.
+    pub expanded: u64,
+}
+
+/// Where the times from `from` on begin in `cell`'s timeline.
+#[inline]
+fn timeline_from(table: &Reservations, cell: Cell, from: u32) -> usize {
+    table.timeline[cell.idx()].partition_point(|&(x, _)| x < from)
+}
+
+/// The safe intervals of `cell` that a move may arrive in at a time in `from..=to`:
+/// `(interval start, interval end, earliest arrival in it)`, in time order. `i` is
+/// [`timeline_from`]`(table, cell, from)`.
+fn arrivals(table: &Reservations, cell: Cell, mut i: usize, from: u32, to: u32, mut each: impl FnMut(u32, u32, u32)) {
+    let times = &table.timeline[cell.idx()];
+    let rest = table.resting[cell.idx()].0;
+    let mut t = from;
+    loop {
+        while i < times.len() && times[i].0 == t {
+            t += 1;
+            i += 1;
+        }
+        if t > to || t >= rest {
+            return;
+        }
+        let lo = if i == 0 { 0 } else { times[i - 1].0 + 1 };
+        let hi = times.get(i).map_or(rest, |&(x, _)| x.min(rest)) - 1;
+        let hi = if hi == u32::MAX - 1 { u32::MAX } else { hi };
+        each(lo, hi, t);
+        if hi >= to {
+            return;
+        }
+        t = hi + 1;
+    }
+}
+
+/// Whether a move from `from` to `to` arriving at `t` swaps with someone moving the other
+/// way at the same time (`to` is free at `t`). Looked up in the two cells' timelines,
+/// which the search has just read, instead of the table's time-major arrays.
+fn swaps(table: &Reservations, from: Cell, to: Cell, t: u32) -> bool {
+    let at = |c: Cell, t: u32| {
+        let times = &table.timeline[c.idx()];
+        times.binary_search_by_key(&t, |&(x, _)| x).ok().map(|i| times[i].1)
+    };
+    let Some(x) = at(to, t - 1) else { return false };
+    let (rest_from, rester) = table.resting[from.idx()];
+    if rest_from <= t { rester == x } else { at(from, t) == Some(x) }
+}
+
+impl Sipp {
+    pub fn new() -> Sipp {
+        Sipp::default()
+    }
+
+    /// A shortest path from `start` to `goal` that collides with nobody in `table` and
+    /// after which nobody passes `goal`, or why there is none: the contract of
+    /// [`ShortestSafe::search`](crate::reserve::ShortestSafe::search). Paths no longer
+    /// than `limit` (arrival time) are searched; `max_expansions` bounds the work (one
+    /// expansion is one safe interval, not one timestep).
+    pub fn search(
+        &mut self,
+        grid: &Grid,
+        dist: &DistTable,
+        (start, goal): (Cell, Cell),
+        table: &Reservations,
+        limit: u32,
+        max_expansions: u64,
+    ) -> Safe {
+        let cells = grid.num_cells();
+        let limit = table.search_limit(limit, cells);
+        self.nodes.clear();
+        self.open.reset(limit);
+        self.seen.reset(cells);
+        if table.taken(start, 0) || dist.get(start) == UNREACHABLE || table.resting[goal.idx()].1 != NONE {
+            return Safe::NoPath;
+        }
+        // The agent may stop on its goal only once nobody passes it any more.
+        let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
+        let f_of = |c: Cell, t: u32| (t + dist.get(c)).max(earliest);
+        let mut first = None;
+        arrivals(table, start, 0, 0, 0, |lo, hi, _| first = Some((lo, hi)));
+        let Some((lo, hi)) = first else { return Safe::NoPath };
+        let state = self.seen.state(start, lo);
+        self.seen.set_arrival(state, 0);
+        if f_of(start, 0) <= limit {
+            self.nodes.push(Node { cell: start, t: 0, hi, state, parent: NONE });
+            self.open.push(f_of(start, 0), 0);
+        }
+        let mut expanded = 0u64;
+        while let Some(id) = self.open.pop() {
+            let node = self.nodes[id as usize];
+            if self.seen.arrival(node.state) < node.t {
+                continue; // reached earlier since
+            }
+            if node.cell == goal && node.t >= earliest {
+                self.expanded += expanded;
+                return Safe::Path(self.path_to(id));
+            }
+            expanded += 1;
+            if expanded > max_expansions {
+                self.expanded += expanded;
+                return Safe::GaveUp;
+            }
+            let last_arrival = node.hi.saturating_add(1);
+            // The neighbours' timelines first, all at once: each is a cache miss, and
+            // these do not wait for one another.
+            let mut around = [(node.cell, 0usize); 4];
+            let mut count = 0;
+            for next in grid.neighbors(node.cell) {
+                if dist.get(next) != UNREACHABLE && count < around.len() {
+                    around[count] = (next, timeline_from(table, next, node.t + 1));
+                    count += 1;
+                }
+            }
+            for &(next, i) in &around[..count] {
+                let (nodes, open, seen) = (&mut self.nodes, &mut self.open, &mut self.seen);
+                arrivals(table, next, i, node.t + 1, last_arrival, |lo, hi, mut t| {
+                    // Leaving at t - 1 is safe at `node.cell` (inside its interval); the
+                    // arrival is, unless it swaps with someone coming the other way.
+                    while t <= hi.min(last_arrival) && swaps(table, node.cell, next, t) {
+                        t += 1;
+                    }
+                    if t > hi.min(last_arrival) {
+                        return;
+                    }
+                    let f = f_of(next, t);
+                    if f > limit {
+                        return;
+                    }
+                    let state = seen.state(next, lo);
+                    if seen.arrival(state) <= t {
+                        return;
+                    }
+                    seen.set_arrival(state, t);
+                    open.push(f, nodes.len() as u32);
+                    nodes.push(Node { cell: next, t, hi, state, parent: id });
+                });
+            }
+        }
+        self.expanded += expanded;
+        Safe::NoPath
+    }
+
+    /// The path to node `id`: each step waits where it is until the next arrival.
+    fn path_to(&self, id: u32) -> Vec<Cell> {
+        let mut chain = Vec::new();
+        let mut at = id;
+        while at != NONE {
+            let n = self.nodes[at as usize];
+            chain.push((n.cell, n.t));
+            at = n.parent;
+        }
+        let mut path = Vec::with_capacity(self.nodes[id as usize].t as usize + 1);
+        for &(cell, t) in chain.iter().rev() {
+            while path.len() < t as usize {
+                let here = *path.last().expect("the start comes first, at t = 0");
+                path.push(here);
+            }
+            path.push(cell);
+        }
+        path
+    }
+}
