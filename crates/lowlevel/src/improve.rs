@@ -465,9 +465,10 @@ fn replan(
 
 /// An estimate of the bytes [`improve`] and the distance tables it needs hold on
 /// `instance` from `solution` with `threads` threads: the tables, and per thread the
-/// reservation table (its dense part, the hashed states past it, the occupancy bits for
-/// paths up to twice the longest, and the cells' timelines) and one search's states,
-/// nodes and buckets (about four states per expansion at most).
+/// reservation table (its dense part, the hashed states past it, and the cell-major
+/// slots of occupancy bits and next-step codes for paths up to twice the longest, at
+/// most twice that after growing) and one search's states, nodes and buckets (about four
+/// states per expansion at most).
 pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize) -> u64 {
     let cells = instance.grid.num_cells() as u64;
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
@@ -475,8 +476,8 @@ pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize)
     let longest = solution.paths.iter().map(|p| p.len() as u64).max().unwrap_or(0);
     let window = 2 * longest + 16;
     let dense = 4 * (DENSE_STATES as u64).min(window * cells);
-    // hashed states 16, timeline entries 8 (twice, for the vectors' spare room)
-    let reservations = dense + 32 * states + cells * window / 8 + 8 * cells + 24 * cells;
+    // hashed states 16 bytes; slots 4 bits per (cell, t); per cell resting and until 12
+    let reservations = dense + 16 * states + cells * window + 12 * cells;
     // A search's time limit is at most the plan's horizon plus the cells.
     let search = 8 * cells + 4 * SEARCH_EXPANSIONS * (12 + 20 + 4) + 24 * (window + cells);
     tables + threads.max(1) as u64 * (reservations + search)

@@ -30,14 +30,16 @@ pub struct Reservations {
     window: u32,
     /// `(cell, t) -> agent` for the states at `t >= window` before an agent's last step.
     moving: HashMap<u64, u32>,
-    /// One bit per `t * cells + cell` for every moving state, at any `t` (grown as paths
-    /// get longer): the common answer "nobody there" without a hash probe.
-    busy: Vec<u64>,
+    /// The moving states, cell-major: `words` [`Slot`]s of 64 timesteps per cell, slot
+    /// `cell * words + t / 64` for `t` (grown as paths get longer). The common answer
+    /// "nobody there" comes without a hash probe, and a cell's whole timeline, whose
+    /// gaps are its safe intervals ([`crate::sipp`]), is a few cache lines.
+    slots: Vec<Slot>,
+    words: usize,
+    /// Per cell, one past the last time someone moves there (0: nobody ever does).
+    until: Vec<u32>,
     /// Per cell: `(from t, agent)` of the agent that rests there for good.
     pub(crate) resting: Vec<(u32, u32)>,
-    /// Per cell, `(t, agent)` of every moving state on it, by time: the gaps are the
-    /// cell's safe intervals ([`crate::sipp`]).
-    pub(crate) timeline: Vec<Vec<(u32, u32)>>,
     /// An upper bound on every `t` an agent moves at (never lowered).
     pub(crate) horizon: u32,
 }
@@ -52,27 +54,112 @@ impl Reservations {
             dense: vec![NOBODY; window * cells],
             window: window as u32,
             moving: HashMap::new(),
-            busy: Vec::new(),
+            slots: Vec::new(),
+            words: 0,
+            until: vec![0; cells],
             resting: vec![(u32::MAX, NOBODY); cells],
-            timeline: vec![Vec::new(); cells],
             horizon: 0,
         }
     }
 
+    /// The slots of `cell`, one per 64 timesteps.
     #[inline]
-    fn bit(&self, cell: Cell, t: u32) -> bool {
-        let i = t as usize * self.cells + cell.idx();
-        self.busy.get(i / 64).is_some_and(|w| w & (1 << (i % 64)) != 0)
+    fn row(&self, cell: Cell) -> &[Slot] {
+        &self.slots[cell.idx() * self.words..][..self.words]
     }
 
     #[inline]
-    fn set_bit(&mut self, cell: Cell, t: u32, on: bool) {
-        let i = t as usize * self.cells + cell.idx();
-        if on {
-            self.busy[i / 64] |= 1 << (i % 64);
+    fn bit(&self, cell: Cell, t: u32) -> bool {
+        self.row(cell).get((t / 64) as usize).is_some_and(|s| s.busy & (1 << (t % 64)) != 0)
+    }
+
+    /// Marks the state `(cell, t)`, below the capacity ([`Reservations::room_until`]),
+    /// as moving on to `next` (`Some`: busy, with [`step_code`]`(cell, next)`) or free.
+    #[inline]
+    fn set_state(&mut self, cell: Cell, t: u32, next: Option<Cell>) {
+        let slot = &mut self.slots[cell.idx() * self.words + (t / 64) as usize];
+        let bit = 1u64 << (t % 64);
+        let code = next.map_or(0, |n| step_code(cell, n));
+        if next.is_some() {
+            slot.busy |= bit;
         } else {
-            self.busy[i / 64] &= !(1 << (i % 64));
+            slot.busy &= !bit;
         }
+        for (p, word) in slot.next.iter_mut().enumerate() {
+            if code >> p & 1 != 0 {
+                *word |= bit;
+            } else {
+                *word &= !bit;
+            }
+        }
+    }
+
+    /// Makes room for times below `end`: at least twice the slots per cell when it
+    /// grows, so that paths growing a step at a time do not regrow each time.
+    fn room_until(&mut self, end: usize) {
+        let need = end.div_ceil(64);
+        if need <= self.words {
+            return;
+        }
+        let words = need.max(2 * self.words);
+        let mut slots = vec![Slot::default(); self.cells * words];
+        if self.words > 0 {
+            for (to, from) in slots.chunks_exact_mut(words).zip(self.slots.chunks_exact(self.words)) {
+                to[..self.words].copy_from_slice(from);
+            }
+        }
+        self.slots = slots;
+        self.words = words;
+    }
+
+    /// Whether someone moves from `to` at `t` to its neighbour `from` at `t + 1`
+    /// (`from != to`). Only moving states have a non-zero code, so the code alone
+    /// tells; it sits next to the busy bits the search has just read.
+    #[inline]
+    fn swapped(&self, from: Cell, to: Cell, t: u32) -> bool {
+        let Some(slot) = self.row(to).get((t / 64) as usize) else { return false };
+        let b = t % 64;
+        let code = (slot.next[0] >> b & 1) | (slot.next[1] >> b & 1) << 1 | (slot.next[2] >> b & 1) << 2;
+        code == step_code(to, from)
+    }
+
+    /// The first time from `t` on at which nobody moves on `cell` (a resting agent is
+    /// not looked at).
+    #[inline]
+    pub(crate) fn next_free(&self, cell: Cell, t: u32) -> u32 {
+        let row = self.row(cell);
+        let mut w = (t / 64) as usize;
+        // the clear bits of the slot of `t`, from `t` on
+        let mut free = match row.get(w) {
+            Some(s) => !s.busy & (u64::MAX << (t % 64)),
+            None => return t,
+        };
+        loop {
+            if free != 0 {
+                return w as u32 * 64 + free.trailing_zeros();
+            }
+            w += 1;
+            match row.get(w) {
+                Some(s) => free = !s.busy,
+                None => return w as u32 * 64,
+            }
+        }
+    }
+
+    /// The first time from `t` on at which someone moves on `cell`, if any.
+    #[inline]
+    pub(crate) fn next_busy(&self, cell: Cell, t: u32) -> Option<u32> {
+        if t >= self.until[cell.idx()] {
+            return None;
+        }
+        let row = self.row(cell);
+        let w = (t / 64) as usize;
+        let first = row.get(w)?.busy & (u64::MAX << (t % 64));
+        if first != 0 {
+            return Some(w as u32 * 64 + first.trailing_zeros());
+        }
+        let i = row[w + 1..].iter().position(|s| s.busy != 0)? + w + 1;
+        Some(i as u32 * 64 + row[i].busy.trailing_zeros())
     }
 
     #[inline]
@@ -95,23 +182,17 @@ impl Reservations {
     /// Adds `agent` on `path` (non-empty). The path must not conflict with the table.
     pub fn insert(&mut self, agent: u32, path: &[Cell]) {
         let end = path.len() - 1;
-        let words = (end * self.cells).div_ceil(64);
-        if self.busy.len() < words {
-            // Some room beyond, so that paths growing one step at a time do not resize
-            // each time.
-            self.busy.resize(words + words / 4 + self.cells / 64 + 1, 0);
-        }
+        self.room_until(end);
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
-            self.set_bit(c, t, true);
+            self.set_state(c, t, Some(path[t as usize + 1]));
+            let until = &mut self.until[c.idx()];
+            *until = (*until).max(t + 1);
             let prev = match self.slot(c, t) {
                 Some(e) => std::mem::replace(e, agent),
                 None => self.moving.insert(state_key(c, t), agent).unwrap_or(NOBODY),
             };
             debug_assert_eq!(prev, NOBODY, "vertex conflict at {c:?}, t = {t}");
-            let times = &mut self.timeline[c.idx()];
-            let at = times.partition_point(|&(x, _)| x < t);
-            times.insert(at, (t, agent));
         }
         let last = path[end];
         debug_assert_eq!(self.resting[last.idx()].1, NOBODY, "two agents rest on {last:?}");
@@ -139,10 +220,13 @@ impl Reservations {
                 },
             };
             if mine {
-                self.set_bit(c, t, false);
-                let times = &mut self.timeline[c.idx()];
-                if let Ok(at) = times.binary_search_by_key(&t, |&(x, _)| x) {
-                    times.remove(at);
+                self.set_state(c, t, None);
+                if self.until[c.idx()] == t + 1 {
+                    let row = self.row(c);
+                    self.until[c.idx()] = row
+                        .iter()
+                        .rposition(|s| s.busy != 0)
+                        .map_or(0, |w| w as u32 * 64 + 64 - row[w].busy.leading_zeros());
                 }
             }
         }
@@ -177,10 +261,7 @@ impl Reservations {
         if self.taken(to, t + 1) {
             return true;
         }
-        from != to
-            && self.bit(to, t)
-            && self.taken(from, t + 1)
-            && self.mover(to, t).is_some_and(|x| self.occupant(from, t + 1) == Some(x))
+        from != to && self.swapped(from, to, t)
     }
 
     /// `limit` (an arrival time) cut to what a shortest path can need: once nobody moves
@@ -193,7 +274,7 @@ impl Reservations {
     /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
     /// passes it).
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {
-        self.timeline[cell.idx()].last().map(|&(t, _)| t)
+        self.until[cell.idx()].checked_sub(1)
     }
 
     /// Whether an agent on `path` (non-empty, resting on its last cell from its last
@@ -206,6 +287,38 @@ impl Reservations {
             && !path.windows(2).enumerate().any(|(t, m)| self.blocked(m[0], m[1], t as u32))
             && self.resting[goal.idx()].1 == NOBODY
             && self.last_pass(goal).is_none_or(|t| t < end as u32)
+    }
+}
+
+/// 64 timesteps of one cell: who moves there (`busy`, bit `t % 64`) and where each goes
+/// next (three bit planes of [`step_code`]: 0 it stays, 1-4 which neighbour). A swap is
+/// one look at the planes, with no agent looked up: swaps are common (every move against
+/// oncoming traffic is checked for one), and the planes share a cache line with the bits.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Slot {
+    busy: u64,
+    next: [u64; 3],
+}
+
+/// Which way a step from `c` to `next` (the same cell or a 4-neighbour) goes: 0 it stays,
+/// 1-4 by how `next`'s id compares with `c`'s. Cells are numbered row-major over the free
+/// cells (`mapf_core::Cell`), so the cell just before `c` is its left neighbour if that
+/// is free, the one just after its right; only the neighbour above can be lower still
+/// and only the one below higher. The code tells `c`'s neighbours apart exactly.
+#[inline]
+fn step_code(c: Cell, next: Cell) -> u64 {
+    let (c, n) = (c.0 as u64, next.0 as u64);
+    if n == c {
+        0
+    } else if n + 1 < c {
+        1
+    } else if n + 1 == c {
+        2
+    } else if n == c + 1 {
+        3
+    } else {
+        4
     }
 }
 
@@ -710,18 +823,41 @@ mod tests {
             }
             let (mut table, paths) = plan_others(&grid, &mut rand, 5, case % 3, 30);
             let mut fresh = Reservations::new(grid.num_cells(), case % 3);
+            let mut kept = Vec::new();
             for (a, p) in paths.iter().enumerate() {
                 if rand(2) == 0 {
                     table.remove(a as u32, p);
                 } else {
                     fresh.insert(a as u32, p);
+                    kept.push(p);
                 }
             }
-            assert_eq!(table.timeline, fresh.timeline, "case {case}");
-            for c in 0..grid.num_cells() as u32 {
-                assert_eq!(table.last_pass(Cell(c)), fresh.last_pass(Cell(c)), "case {case}");
+            // who moves where and when, by the paths themselves
+            let moving = |c: Cell, t: u32| kept.iter().any(|p| (t as usize) + 1 < p.len() && p[t as usize] == c);
+            for c in (0..grid.num_cells() as u32).map(Cell) {
+                assert_eq!(table.last_pass(c), fresh.last_pass(c), "case {case}");
+                assert_eq!(table.last_pass(c), (0..70).rev().find(|&t| moving(c, t)), "case {case}");
+                for t in 0..70 {
+                    assert_eq!(table.bit(c, t), moving(c, t), "case {case}: {c:?} at {t}");
+                    assert_eq!(table.next_free(c, t), (t..).find(|&u| !moving(c, u)).unwrap(), "case {case}");
+                    assert_eq!(table.next_busy(c, t), (t..70).find(|&u| moving(c, u)), "case {case}");
+                }
             }
         }
+    }
+
+    #[test]
+    fn growing_the_bits_keeps_them() {
+        let grid = Grid::from_ascii("....");
+        let mut table = Reservations::new(grid.num_cells(), 4);
+        let mut long = vec![Cell(0); 300];
+        long.push(Cell(1));
+        table.insert(0, &[Cell(3), Cell(2)]);
+        table.insert(1, &long);
+        assert!(table.bit(Cell(3), 0) && table.bit(Cell(0), 299) && !table.bit(Cell(0), 300));
+        assert_eq!((table.next_free(Cell(0), 5), table.next_busy(Cell(3), 1)), (300, None));
+        assert_eq!((table.last_pass(Cell(0)), table.last_pass(Cell(3))), (Some(299), Some(0)));
+        assert_eq!(table.next_free(Cell(2), 10_000), 10_000, "beyond the bits: free");
     }
 
     #[test]

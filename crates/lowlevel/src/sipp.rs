@@ -26,7 +26,7 @@ struct Node {
     t: u32,
     /// The last time of the node's safe interval (`u32::MAX`: for good).
     hi: u32,
-    /// The node's state in [`Seen`].
+    /// The node's state (cell and interval) in [`Seen`].
     state: u32,
     parent: u32,
 }
@@ -39,7 +39,7 @@ struct Seen {
     generation: u32,
     /// Per cell: `(generation, first entry)`.
     head: Vec<(u32, u32)>,
-    /// `(interval start, earliest arrival, next entry of the cell)`.
+    /// `(interval end, earliest arrival, next entry of the cell)`.
     entries: Vec<(u32, u32, u32)>,
 }
 
@@ -54,9 +54,9 @@ impl Seen {
         self.entries.clear();
     }
 
-    /// The state of `cell`'s interval starting at `lo` (made on first sight, with no
+    /// The state of `cell`'s interval that ends at `hi` (made on first sight, with no
     /// arrival yet: `u32::MAX`).
-    fn state(&mut self, cell: Cell, lo: u32) -> u32 {
+    fn state(&mut self, cell: Cell, hi: u32) -> u32 {
         let (stamp, first) = &mut self.head[cell.idx()];
         if *stamp != self.generation {
             *stamp = self.generation;
@@ -64,14 +64,14 @@ impl Seen {
         }
         let mut at = *first;
         while at != NONE {
-            let (l, _, next) = self.entries[at as usize];
-            if l == lo {
+            let (h, _, next) = self.entries[at as usize];
+            if h == hi {
                 return at;
             }
             at = next;
         }
         let id = self.entries.len() as u32;
-        self.entries.push((lo, u32::MAX, *first));
+        self.entries.push((hi, u32::MAX, *first));
         *first = id;
         id
     }
@@ -96,49 +96,28 @@ pub struct Sipp {
     pub expanded: u64,
 }
 
-/// Where the times from `from` on begin in `cell`'s timeline.
-#[inline]
-fn timeline_from(table: &Reservations, cell: Cell, from: u32) -> usize {
-    table.timeline[cell.idx()].partition_point(|&(x, _)| x < from)
-}
-
-/// The safe intervals of `cell` that a move may arrive in at a time in `from..=to`:
-/// `(interval start, interval end, earliest arrival in it)`, in time order. `i` is
-/// [`timeline_from`]`(table, cell, from)`.
-fn arrivals(table: &Reservations, cell: Cell, mut i: usize, from: u32, to: u32, mut each: impl FnMut(u32, u32, u32)) {
-    let times = &table.timeline[cell.idx()];
+/// The safe intervals of `cell` that a move may arrive in at a time in `first..=to`:
+/// `(interval end, earliest arrival in it)`, in time order (an interval's end names it:
+/// `u32::MAX` for the last one when nobody comes to rest on the cell). `first` is the
+/// first free time from the earliest arrival on ([`Reservations::next_free`]).
+fn arrivals(table: &Reservations, cell: Cell, first: u32, to: u32, mut each: impl FnMut(u32, u32)) {
     let rest = table.resting[cell.idx()].0;
-    let mut t = from;
+    let mut t = first;
     loop {
-        while i < times.len() && times[i].0 == t {
-            t += 1;
-            i += 1;
-        }
         if t > to || t >= rest {
             return;
         }
-        let lo = if i == 0 { 0 } else { times[i - 1].0 + 1 };
-        let hi = times.get(i).map_or(rest, |&(x, _)| x.min(rest)) - 1;
-        let hi = if hi == u32::MAX - 1 { u32::MAX } else { hi };
-        each(lo, hi, t);
+        let hi = match table.next_busy(cell, t) {
+            Some(busy) => busy.min(rest) - 1,
+            None if rest == u32::MAX => u32::MAX,
+            None => rest - 1,
+        };
+        each(hi, t);
         if hi >= to {
             return;
         }
-        t = hi + 1;
+        t = table.next_free(cell, hi + 1);
     }
-}
-
-/// Whether a move from `from` to `to` arriving at `t` swaps with someone moving the other
-/// way at the same time (`to` is free at `t`). Looked up in the two cells' timelines,
-/// which the search has just read, instead of the table's time-major arrays.
-fn swaps(table: &Reservations, from: Cell, to: Cell, t: u32) -> bool {
-    let at = |c: Cell, t: u32| {
-        let times = &table.timeline[c.idx()];
-        times.binary_search_by_key(&t, |&(x, _)| x).ok().map(|i| times[i].1)
-    };
-    let Some(x) = at(to, t - 1) else { return false };
-    let (rest_from, rester) = table.resting[from.idx()];
-    if rest_from <= t { rester == x } else { at(from, t) == Some(x) }
 }
 
 impl Sipp {
@@ -172,9 +151,9 @@ impl Sipp {
         let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
         let f_of = |c: Cell, t: u32| (t + dist.get(c)).max(earliest);
         let mut first = None;
-        arrivals(table, start, 0, 0, 0, |lo, hi, _| first = Some((lo, hi)));
-        let Some((lo, hi)) = first else { return Safe::NoPath };
-        let state = self.seen.state(start, lo);
+        arrivals(table, start, 0, 0, |hi, _| first = Some(hi));
+        let Some(hi) = first else { return Safe::NoPath };
+        let state = self.seen.state(start, hi);
         self.seen.set_arrival(state, 0);
         if f_of(start, 0) <= limit {
             self.nodes.push(Node { cell: start, t: 0, hi, state, parent: NONE });
@@ -198,20 +177,21 @@ impl Sipp {
             let last_arrival = node.hi.saturating_add(1);
             // The neighbours' timelines first, all at once: each is a cache miss, and
             // these do not wait for one another.
-            let mut around = [(node.cell, 0usize); 4];
+            let mut around = [(node.cell, 0u32); 4];
             let mut count = 0;
             for next in grid.neighbors(node.cell) {
-                if dist.get(next) != UNREACHABLE && count < around.len() {
-                    around[count] = (next, timeline_from(table, next, node.t + 1));
+                debug_assert!(count < around.len(), "a 4-connected grid");
+                if dist.get(next) != UNREACHABLE {
+                    around[count] = (next, table.next_free(next, node.t + 1));
                     count += 1;
                 }
             }
-            for &(next, i) in &around[..count] {
+            for &(next, first) in &around[..count] {
                 let (nodes, open, seen) = (&mut self.nodes, &mut self.open, &mut self.seen);
-                arrivals(table, next, i, node.t + 1, last_arrival, |lo, hi, mut t| {
+                arrivals(table, next, first, last_arrival, |hi, mut t| {
                     // Leaving at t - 1 is safe at `node.cell` (inside its interval); the
                     // arrival is, unless it swaps with someone coming the other way.
-                    while t <= hi.min(last_arrival) && swaps(table, node.cell, next, t) {
+                    while t <= hi.min(last_arrival) && table.blocked(node.cell, next, t - 1) {
                         t += 1;
                     }
                     if t > hi.min(last_arrival) {
@@ -221,7 +201,7 @@ impl Sipp {
                     if f > limit {
                         return;
                     }
-                    let state = seen.state(next, lo);
+                    let state = seen.state(next, hi);
                     if seen.arrival(state) <= t {
                         return;
                     }
