@@ -84,7 +84,7 @@ fn cost(path: &[Cell]) -> u64 {
 pub struct Replanning {
     /// The most agents replanned together (at least 1).
     pub group: usize,
-    /// Threads (at least 1): on N > 1, rounds of `4 N` groups replanned at once (see
+    /// Threads (at least 1): on N > 1, rounds of `16 N` groups replanned at once (see
     /// [`Round`]).
     pub threads: usize,
     pub seed: u64,
@@ -305,8 +305,11 @@ fn tally(report: &mut ImproveFigures, fate: Fate) {
 }
 
 /// Groups per thread in a round with more than one thread: enough that one slow group
-/// does not leave the other threads idle for long.
-const GROUPS_PER_THREAD: usize = 4;
+/// does not leave the other threads idle for long. On PB-ECBS's plan for 4000 warehouse
+/// agents (12 s, 2 threads, two runs each): 4 a thread made 607-682 attempts a second
+/// and ended at SOC/LB 1.0203-1.0207, 16 700-808 and 1.0197-1.0203 (76 clashes against
+/// 27), 32 776-837 and 1.0199-1.0201 (233 clashes).
+const GROUPS_PER_THREAD: usize = 16;
 
 impl Round {
     fn new(table: Reservations, threads: usize) -> Round {
@@ -508,7 +511,7 @@ pub struct ImproveConfig {
     pub max_tries: Option<u64>,
     /// The most agents replanned together.
     pub group: usize,
-    /// Threads (at least 1; on N > 1, rounds of `4 N` groups replanned at once). The
+    /// Threads (at least 1; on N > 1, rounds of `16 N` groups replanned at once). The
     /// result depends on it but not on the threads' timing.
     pub threads: usize,
     pub seed: u64,

@@ -111,7 +111,7 @@ pub struct SolveArgs {
           value_parser = parse_seconds_or_zero)]
     pub improve: Duration,
 
-    /// Threads of --improve, which replans 4 groups per thread at once (default:
+    /// Threads of --improve, which replans 16 groups per thread at once (default:
     /// --threads; more threads than cores is fine). The result depends on N, not on the
     /// threads' timing
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse_count)]
