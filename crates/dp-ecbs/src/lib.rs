@@ -12,7 +12,7 @@ mod worker;
 
 use bound::{Finish, Shared};
 use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Problem};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Kept, Problem};
 use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
 use std::sync::Arc;
 use std::time::Instant;
@@ -93,11 +93,12 @@ impl Default for DpConfig {
 #[derive(Clone, Debug, Default)]
 pub struct DpEcbs {
     pub config: DpConfig,
+    kept: Kept,
 }
 
 impl DpEcbs {
     pub fn new(config: DpConfig) -> DpEcbs {
-        DpEcbs { config }
+        DpEcbs { config, kept: Kept::default() }
     }
 }
 
@@ -106,18 +107,28 @@ impl Solver for DpEcbs {
         "dp-ecbs".into()
     }
 
+    fn keep_handoff(&mut self, keep: bool) {
+        self.kept.keep(keep);
+    }
+
+    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
+        self.kept.take()
+    }
+
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         let started = Instant::now();
         let cfg = &self.config;
         let threads = cfg.threads.max(1);
         let mut stats =
             Stats { solver: self.name(), agents: instance.num_agents(), w: cfg.ecbs.w, threads, ..Stats::default() };
+        self.kept.after_run(None);
         let outcome = match precheck(instance, cfg.ecbs.w, budget) {
             Some(o) => o,
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
+                self.kept.after_run(Some(&problem));
                 let shared = Shared::new(threads);
                 let rule = cfg.distribution;
                 let mut expanders: Vec<Expander> = (0..threads)

@@ -3,7 +3,7 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{Expander, Expansion, Problem};
+use crate::expand::{Expander, Expansion, Kept, Problem};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
 use lowlevel::{Failure, threshold_of};
@@ -54,11 +54,12 @@ impl Default for EcbsConfig {
 #[derive(Clone, Debug, Default)]
 pub struct Ecbs {
     pub config: EcbsConfig,
+    kept: Kept,
 }
 
 impl Ecbs {
     pub fn new(config: EcbsConfig) -> Ecbs {
-        Ecbs { config }
+        Ecbs { config, kept: Kept::default() }
     }
 }
 
@@ -99,6 +100,14 @@ impl Solver for Ecbs {
         "ecbs".into()
     }
 
+    fn keep_handoff(&mut self, keep: bool) {
+        self.kept.keep(keep);
+    }
+
+    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
+        self.kept.take()
+    }
+
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         let started = Instant::now();
         let mut stats = Stats {
@@ -108,12 +117,14 @@ impl Solver for Ecbs {
             threads: 1,
             ..Stats::default()
         };
+        self.kept.after_run(None);
         let outcome = match precheck(instance, self.config.w, budget) {
             Some(o) => o,
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
+                self.kept.after_run(Some(&problem));
                 let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
                 ex.choice = self.config.choice;
                 let o = run(&mut ex, budget, &mut stats);

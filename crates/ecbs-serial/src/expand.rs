@@ -18,7 +18,8 @@ use std::sync::Arc;
 #[derive(Debug)]
 pub struct Problem {
     pub instance: Instance,
-    pub dist: Vec<DistTable>,
+    /// One table per agent's goal, shared (a solver may hand them on: [`Kept`]).
+    pub dist: Arc<Vec<DistTable>>,
     pub w: f64,
     /// [`lowlevel::Query::greed`] of every low-level search (0 unless
     /// [`Problem::with_greed`] says otherwise).
@@ -32,7 +33,7 @@ impl Problem {
     pub fn new(instance: Instance, w: f64) -> Problem {
         let dist = build_all(&instance.grid, &instance.goals);
         let fixed_bytes = dist.iter().map(|d| d.bytes() as u64).sum();
-        Problem { instance, dist, w, greed: 0, fixed_bytes }
+        Problem { instance, dist: Arc::new(dist), w, greed: 0, fixed_bytes }
     }
 
     /// The same problem with the low level's FOCAL order set to `greed`.
@@ -54,6 +55,32 @@ impl Problem {
     /// [`Problem::fixed_bytes`] of `instance`, known before the tables are built.
     pub fn estimated_fixed_bytes(instance: &Instance) -> u64 {
         lowlevel::table_bytes(instance.grid.num_cells()) as u64 * instance.num_agents() as u64
+    }
+}
+
+/// What a solver of the ECBS family keeps for the step after a run
+/// ([`mapf_core::Solver::keep_handoff`]): the run's distance tables, when asked to.
+#[derive(Clone, Debug, Default)]
+pub struct Kept {
+    keep: bool,
+    tables: Option<Arc<Vec<DistTable>>>,
+}
+
+impl Kept {
+    pub fn keep(&mut self, keep: bool) {
+        self.keep = keep;
+        if !keep {
+            self.tables = None;
+        }
+    }
+
+    /// Called at the end of a run on `problem` (or with `None` when the run built none).
+    pub fn after_run(&mut self, problem: Option<&Problem>) {
+        self.tables = if self.keep { problem.map(|p| p.dist.clone()) } else { None };
+    }
+
+    pub fn take(&mut self) -> Option<mapf_core::Handoff> {
+        self.tables.take().map(|t| t as mapf_core::Handoff)
     }
 }
 

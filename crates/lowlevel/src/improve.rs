@@ -25,6 +25,7 @@ use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution,
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Expansions (safe intervals) one replanning search may spend. Measured with
@@ -486,6 +487,15 @@ pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize)
     tables + threads.max(1) as u64 * (reservations + search)
 }
 
+/// Whether `dist` can be `instance`'s distance tables: one per agent, sized for its grid,
+/// 0 at each goal. (A handoff comes from the solver of the same run; this guards against a
+/// solver that hands over something else.)
+fn fits(dist: &[DistTable], instance: &Instance) -> bool {
+    let bytes = table_bytes(instance.grid.num_cells());
+    dist.len() == instance.num_agents()
+        && dist.iter().zip(&instance.goals).all(|(d, &g)| d.bytes() == bytes && d.get(g) == 0)
+}
+
 /// Distance tables for `goals`, built in parallel a chunk at a time; `None` if the
 /// limits are reached first (a large map's tables take long enough to matter).
 fn tables_within(grid: &Grid, goals: &[Cell], limits: &Limits) -> Option<Vec<DistTable>> {
@@ -549,13 +559,19 @@ impl<S: Solver> Solver for Improving<S> {
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         let started = Instant::now();
+        let improving = !(self.config.time.is_zero() && self.config.max_tries.is_none());
+        // The search's distance tables, if it hands them over, save building them again.
+        self.inner.keep_handoff(improving);
         let mut report = self.inner.solve(instance, budget);
+        let handed = self.inner.take_handoff();
+        self.inner.keep_handoff(false);
         let Outcome::Solved(solution) = &report.outcome else { return report };
-        if self.config.time.is_zero() && self.config.max_tries.is_none() {
+        if !improving {
             return report;
         }
         // The search is over and its memory given back; the improvement needs distance
-        // tables again and its own tables, which must fit the same budget.
+        // tables (the search's, or built again) and its own tables, which must fit the
+        // same budget.
         if budget.max_memory_bytes.is_some_and(|cap| estimated_bytes(instance, solution, self.config.threads) > cap) {
             return report;
         }
@@ -571,13 +587,19 @@ impl<S: Solver> Solver for Improving<S> {
             budget: Budget { deadline, cancel: budget.cancel.clone(), ..Budget::default() },
             max_tries: self.config.max_tries,
         };
-        // The tables count against the improvement's time.
+        // The tables count against the improvement's time when they are built here.
         let mut paths = solution.clone().trimmed(&instance.goals).paths;
-        let figures = match tables_within(&instance.grid, &instance.goals, &limits) {
+        let handed = handed.and_then(|h| h.downcast::<Vec<DistTable>>().ok()).filter(|d| fits(d, instance));
+        let reused_tables = handed.is_some();
+        let tables = match handed {
+            Some(dist) => Some(dist),
+            None => tables_within(&instance.grid, &instance.goals, &limits).map(Arc::new),
+        };
+        let figures = match tables {
             Some(dist) => {
                 let setting =
                     Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
-                improve(setting, &mut paths, self.config.replanning(), &limits)
+                ImproveFigures { reused_tables, ..improve(setting, &mut paths, self.config.replanning(), &limits) }
             }
             None => ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() },
         };
@@ -596,8 +618,7 @@ impl<S: Solver> Solver for Improving<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mapf_core::Stats;
-    use std::sync::Arc;
+    use mapf_core::{Handoff, Stats};
 
     /// A "solver" that returns a fixed plan.
     struct Fixed(Solution);
@@ -639,6 +660,61 @@ mod tests {
         let figures = r.stats.improve.as_ref().unwrap();
         assert_eq!((figures.soc_before, figures.kept), (9, 2));
         assert!(r.stats.phase_ms.contains_key("improve"));
+    }
+
+    /// A fixed plan that hands over `tables` when asked to keep them, and logs the asks.
+    struct Handing {
+        plan: Solution,
+        tables: Handoff,
+        keep: bool,
+        asks: Vec<bool>,
+    }
+
+    impl Solver for Handing {
+        fn name(&self) -> String {
+            "handing".into()
+        }
+
+        fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
+            Fixed(self.plan.clone()).solve(instance, budget)
+        }
+
+        fn keep_handoff(&mut self, keep: bool) {
+            self.keep = keep;
+            self.asks.push(keep);
+        }
+
+        fn take_handoff(&mut self) -> Option<Handoff> {
+            self.keep.then(|| self.tables.clone())
+        }
+    }
+
+    #[test]
+    fn the_searchs_tables_are_reused_when_they_fit() {
+        let (inst, sol) = setup();
+        let config = ImproveConfig { time: Duration::ZERO, max_tries: Some(10), ..Default::default() };
+        let own = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited());
+        assert!(!own.stats.improve.as_ref().unwrap().reused_tables, "Fixed hands nothing over");
+        let good: Handoff = Arc::new(crate::build_all(&inst.grid, &inst.goals));
+        // the goals the other way round: tables of the right size but not these goals'
+        let swapped: Handoff = Arc::new(crate::build_all(&inst.grid, &[inst.goals[1], inst.goals[0]]));
+        let short: Handoff = Arc::new(crate::build_all(&inst.grid, &inst.goals[..1]));
+        let other: Handoff = Arc::new(String::from("not tables"));
+        for (tables, fits) in [(good, true), (swapped, false), (short, false), (other, false)] {
+            let inner = Handing { plan: sol.clone(), tables, keep: false, asks: Vec::new() };
+            let mut run = Improving { inner, config: config.clone() };
+            let r = run.solve(&inst, &Budget::unlimited());
+            let figures = r.stats.improve.as_ref().unwrap();
+            assert_eq!(figures.reused_tables, fits);
+            // the same improvement either way
+            assert_eq!((r.stats.soc, figures.kept), (own.stats.soc, own.stats.improve.as_ref().unwrap().kept));
+            assert_eq!(run.inner.asks, [true, false], "kept for the run only");
+        }
+        // no improvement asked for: nothing is kept
+        let inner = Handing { plan: sol, tables: Arc::new(()), keep: false, asks: Vec::new() };
+        let mut off = Improving { inner, config: ImproveConfig { time: Duration::ZERO, ..Default::default() } };
+        off.solve(&inst, &Budget::unlimited());
+        assert_eq!(off.inner.asks, [false, false]);
     }
 
     #[test]

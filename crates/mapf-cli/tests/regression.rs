@@ -340,3 +340,42 @@ fn the_exact_solver_agrees_on_what_it_takes() {
         .collect();
     assert!(taken.len() >= 7, "{taken:?}");
 }
+
+/// The solvers of the ECBS family hand their distance tables to the step after them
+/// (the improvement) when asked, once, and only then; the exact solver never does.
+#[test]
+fn the_ecbs_family_hands_its_tables_over_only_when_asked() {
+    use lowlevel::DistTable;
+    let name = "bottleneck-door";
+    let text = std::fs::read_to_string(fixtures_dir().join(format!("{name}.txt"))).unwrap();
+    let inst = parse_fixture(name, &text).instance;
+    let budget = Budget::unlimited().with_expansions(CAP);
+    for entry in solvers() {
+        let mut solver = (entry.make)();
+        if !(entry.takes)(&inst) {
+            continue;
+        }
+        solver.solve(&inst, &budget);
+        assert!(solver.take_handoff().is_none(), "{}: nothing asked for", entry.name);
+        solver.keep_handoff(true);
+        solver.solve(&inst, &budget);
+        let handed = solver.take_handoff();
+        assert!(solver.take_handoff().is_none(), "{}: taken once", entry.name);
+        // the improvement asks for the tables only while it runs, and the exact solver
+        // builds none
+        if entry.name == "exact" || entry.name == "ecbs-improved" {
+            assert!(handed.is_none(), "{}", entry.name);
+            continue;
+        }
+        let tables = handed.and_then(|h| h.downcast::<Vec<DistTable>>().ok()).expect(entry.name);
+        assert_eq!(tables.len(), inst.num_agents(), "{}", entry.name);
+        for (a, t) in tables.iter().enumerate() {
+            let own = DistTable::bfs(&inst.grid, inst.goals[a]);
+            let cells = (0..inst.grid.num_cells() as u32).map(mapf_core::Cell);
+            assert!(cells.clone().all(|c| t.get(c) == own.get(c)), "{}: agent {a}'s table", entry.name);
+        }
+        solver.keep_handoff(false);
+        solver.solve(&inst, &budget);
+        assert!(solver.take_handoff().is_none(), "{}: no longer kept", entry.name);
+    }
+}

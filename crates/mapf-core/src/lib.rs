@@ -16,4 +16,6 @@ pub mod validate;
 pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
 pub use solution::{Path, Solution, arrival_time, position};
-pub use solver::{Budget, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats};
+pub use solver::{
+    Budget, Handoff, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
+};

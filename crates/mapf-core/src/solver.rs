@@ -15,7 +15,23 @@ pub trait Solver {
     fn name(&self) -> String;
     /// Solves `instance` within `budget`.
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport;
+
+    /// Asks the solver to keep, after each run from now on, what a step after it on the
+    /// same instance may reuse ([`Handoff`]); `false` stops that and drops what is kept.
+    /// By default nothing is ever kept.
+    fn keep_handoff(&mut self, _keep: bool) {}
+
+    /// What the last run kept for the next step, taken (`None`: nothing kept).
+    fn take_handoff(&mut self) -> Option<Handoff> {
+        None
+    }
 }
+
+/// What a finished run hands to a step after it on the same instance, opaque here: the
+/// ECBS family hand over their per-goal distance tables (`Vec<lowlevel::DistTable>`,
+/// in goal order), which the improvement after the search would otherwise build again.
+/// The step downcasts it and checks that it fits.
+pub type Handoff = std::sync::Arc<dyn std::any::Any + Send + Sync>;
 
 impl<S: Solver + ?Sized> Solver for Box<S> {
     fn name(&self) -> String {
@@ -24,6 +40,14 @@ impl<S: Solver + ?Sized> Solver for Box<S> {
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         (**self).solve(instance, budget)
+    }
+
+    fn keep_handoff(&mut self, keep: bool) {
+        (**self).keep_handoff(keep)
+    }
+
+    fn take_handoff(&mut self) -> Option<Handoff> {
+        (**self).take_handoff()
     }
 }
 
@@ -257,6 +281,10 @@ pub struct ImproveFigures {
     /// this field).
     #[serde(default)]
     pub threads: u64,
+    /// Whether the distance tables came from the search ([`Solver::take_handoff`])
+    /// instead of being built again within the improvement's time.
+    #[serde(default)]
+    pub reused_tables: bool,
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 
 use crate::bypass::{ParallelBypass, PbCounters, PhaseParams};
 use ecbs_serial::ecbs::{precheck, run_with};
-use ecbs_serial::{EcbsConfig, Expander, Problem};
+use ecbs_serial::{EcbsConfig, Expander, Kept, Problem};
 use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver, Stats};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -142,11 +142,12 @@ impl PbConfig {
 pub struct PbEcbs {
     pub config: PbConfig,
     last: Option<PbCounters>,
+    kept: Kept,
 }
 
 impl PbEcbs {
     pub fn new(config: PbConfig) -> PbEcbs {
-        PbEcbs { config, last: None }
+        PbEcbs { config, last: None, kept: Kept::default() }
     }
 
     /// The parallel bypass counters of the last run (`None` before the first run or when
@@ -161,6 +162,14 @@ impl Solver for PbEcbs {
         "pb-ecbs".into()
     }
 
+    fn keep_handoff(&mut self, keep: bool) {
+        self.kept.keep(keep);
+    }
+
+    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
+        self.kept.take()
+    }
+
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         let started = Instant::now();
         let threads = self.config.resolved_threads();
@@ -172,6 +181,7 @@ impl Solver for PbEcbs {
             ..Stats::default()
         };
         self.last = None;
+        self.kept.after_run(None);
         let outcome = match precheck(instance, self.config.ecbs.w, budget) {
             Some(o) => o,
             None => match rayon::ThreadPoolBuilder::new()
@@ -198,6 +208,7 @@ impl PbEcbs {
         // The distance tables are built with rayon, so on this pool's threads.
         let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w).with_greed(c.ecbs.ll_greed));
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
+        self.kept.after_run(Some(&problem));
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
         ex.choice = c.ecbs.choice;
         if threads > 1 {
