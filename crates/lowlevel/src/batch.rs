@@ -9,8 +9,9 @@ use rayon::prelude::*;
 /// `batch` (at least 1): every agent of a batch against the paths of all batches before
 /// it, through `cat` (normally empty at the start; what it holds is avoided too), which
 /// is frozen while the batch's searches run in parallel on the current rayon pool and
-/// then takes the batch's paths. It ends holding every planned path (on a failure,
-/// those of the batches before), so a caller can keep using the table. Agents of one batch do not see
+/// then takes the batch's paths. On success it ends holding every planned path, so a
+/// caller can keep using the table; after a failure it holds some of the failing
+/// batch's paths too and should be dropped. Agents of one batch do not see
 /// each other. The batches depend on `order` and `batch` only, not on the thread count,
 /// so neither does the result; `batch = 1` with `order = 0..n` is serial ECBS's root
 /// (each agent sees every agent before it).

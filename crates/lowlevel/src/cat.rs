@@ -201,6 +201,16 @@ impl<P: AsRef<[Cell]> + Clone> SyncedCat<P> {
     pub fn holding(cat: Cat, paths: &[P]) -> Self {
         let held = paths.iter().filter(|p| !p.as_ref().is_empty()).count();
         assert_eq!(cat.len(), held, "the table does not hold these paths");
+        #[cfg(debug_assertions)]
+        {
+            let mut fresh = Cat::new(cat.cells);
+            for p in paths {
+                fresh.add_path(p.as_ref());
+            }
+            let same = (0..cat.horizon().max(fresh.horizon()) as u32 + 1)
+                .all(|t| (0..cat.cells as u32).all(|c| cat.vertex_count(Cell(c), t) == fresh.vertex_count(Cell(c), t)));
+            assert!(same && cat.moves == fresh.moves, "the table does not hold these paths");
+        }
         SyncedCat { cat, current: paths.iter().map(|p| Some(p.clone())).collect() }
     }
 

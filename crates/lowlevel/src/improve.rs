@@ -19,7 +19,7 @@
 use crate::dist::{DistTable, build_all, table_bytes};
 use crate::per_thread::PerThread;
 use crate::reserve::{DENSE_STATES, Reservations, Safe};
-use crate::sipp::Sipp;
+use crate::sipp::{NODES_PER_EXPANSION, Sipp};
 use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures, Instance, Outcome, Solution, SolveReport, Solver};
 use rand_chacha::ChaCha8Rng;
@@ -471,8 +471,8 @@ fn replan(
 /// `instance` from `solution` with `threads` threads: the tables, and per thread the
 /// reservation table (its dense part, the hashed states past it, and the cell-major
 /// slots of occupancy bits and next-step codes for paths up to twice the longest, at
-/// most twice that after growing) and one search's states, nodes and buckets (about four
-/// states per expansion at most).
+/// most twice that after growing) and one search's states, nodes and buckets (at most
+/// [`NODES_PER_EXPANSION`] nodes per expansion allowed, plus one expansion's).
 pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize) -> u64 {
     let cells = instance.grid.num_cells() as u64;
     let tables = (table_bytes(instance.grid.num_cells()) * instance.num_agents()) as u64;
@@ -482,8 +482,11 @@ pub fn estimated_bytes(instance: &Instance, solution: &Solution, threads: usize)
     let dense = 4 * (DENSE_STATES as u64).min(window * cells);
     // hashed states 16 bytes; slots 4 bits per (cell, t); per cell resting and until 12
     let reservations = dense + 16 * states + cells * window + 12 * cells;
-    // A search's time limit is at most the plan's horizon plus the cells.
-    let search = 8 * cells + 4 * SEARCH_EXPANSIONS * (12 + 20 + 4) + 24 * (window + cells);
+    // A search's time limit is at most the plan's horizon plus the cells. Nodes take 24
+    // bytes, their visited states 12 and bucket entries 4; one expansion makes at most
+    // one node per safe interval of each neighbour.
+    let nodes = NODES_PER_EXPANSION * SEARCH_EXPANSIONS + 4 * (window + cells);
+    let search = 8 * cells + nodes * (24 + 12 + 4) + 24 * (window + cells);
     tables + threads.max(1) as u64 * (reservations + search)
 }
 

@@ -846,6 +846,104 @@ mod tests {
         }
     }
 
+    /// Up to `count` agents on random walks of up to `steps` moves that avoid the table,
+    /// each inserted if the table admits it (then it rests on its last cell).
+    fn walk_others(
+        grid: &Grid,
+        rand: &mut impl FnMut(u64) -> u32,
+        count: u32,
+        steps: u32,
+        window: usize,
+    ) -> (Reservations, Vec<Vec<Cell>>) {
+        let mut table = Reservations::new(grid.num_cells(), window);
+        let mut paths = Vec::new();
+        for _ in 0..count {
+            let start = Cell(rand(grid.num_cells() as u64));
+            if table.taken(start, 0) {
+                continue;
+            }
+            let mut walk = vec![start];
+            for t in 0..rand(steps as u64 + 1) {
+                let c = *walk.last().unwrap();
+                let moves: Vec<Cell> =
+                    std::iter::once(c).chain(grid.neighbors(c)).filter(|&m| !table.blocked(c, m, t)).collect();
+                let Some(&m) = moves.get(rand(moves.len().max(1) as u64) as usize) else { break };
+                walk.push(m);
+            }
+            if table.admits(&walk) {
+                table.insert(paths.len() as u32, &walk);
+                paths.push(walk);
+            }
+        }
+        (table, paths)
+    }
+
+    /// Both searches give the same arrival as each other on tables whose paths run past
+    /// one and two 64-step slots and past the dense part, with resting agents and after
+    /// removals, at limits of the answer, one less and none; and a swap is exactly an
+    /// agent moving the other way (by agent lookup).
+    #[test]
+    fn long_horizons_and_swaps_agree_with_the_reference() {
+        let mut rand = xorshift(0x0DDB_1A5E_5BAD_5EED);
+        let (mut compared, mut long) = (0, 0);
+        for case in 0..60u32 {
+            let (w, h) = (6 + rand(10), 3 + rand(6));
+            let free: Vec<bool> = (0..w * h).map(|_| rand(9) > 0).collect();
+            let grid = Grid::from_mask(w, h, &free);
+            if grid.num_cells() < 6 {
+                continue;
+            }
+            let window = [0, 63, 64, 65, 129][case as usize % 5];
+            let count = 2 + rand(6);
+            let (mut table, paths) = walk_others(&grid, &mut rand, count, 300, window);
+            for round in 0..2 {
+                if round == 1 {
+                    for (a, p) in paths.iter().enumerate() {
+                        if rand(3) == 0 {
+                            table.remove(a as u32, p);
+                        }
+                    }
+                }
+                for c in (0..grid.num_cells() as u32).map(Cell) {
+                    for to in grid.neighbors(c) {
+                        for t in 0..table.horizon + 2 {
+                            let by_lookup = table.mover(to, t).is_some_and(|x| table.occupant(c, t + 1) == Some(x));
+                            assert_eq!(table.swapped(c, to, t), by_lookup, "case {case}: {c:?} <- {to:?} at {t}");
+                        }
+                    }
+                }
+                for _ in 0..6 {
+                    let (s, g) = (Cell(rand(grid.num_cells() as u64)), Cell(rand(grid.num_cells() as u64)));
+                    let dist = DistTable::bfs(&grid, g);
+                    if dist.get(s) == UNREACHABLE {
+                        continue;
+                    }
+                    let arrival = |r: Safe| match r {
+                        Safe::Path(p) => {
+                            assert!(table.admits(&p) && p[0] == s && *p.last().unwrap() == g, "case {case}: {p:?}");
+                            Some(p.len() as u32 - 1)
+                        }
+                        Safe::NoPath => None,
+                        Safe::GaveUp => panic!("case {case}: gave up"),
+                    };
+                    let (mut astar, mut sipp) = (ShortestSafe::new(), crate::sipp::Sipp::new());
+                    let reference = arrival(astar.search(&grid, &dist, (s, g), &table, u32::MAX, 50_000_000));
+                    assert_eq!(arrival(sipp.search(&grid, &dist, (s, g), &table, u32::MAX, 50_000_000)), reference);
+                    if let Some(answer) = reference {
+                        let mut at = |limit| arrival(sipp.search(&grid, &dist, (s, g), &table, limit, 50_000_000));
+                        assert_eq!(at(answer), Some(answer), "case {case}: limit = the answer");
+                        if answer > 0 {
+                            assert_eq!(at(answer - 1), None, "case {case}: limit one less");
+                        }
+                        long += u32::from(answer > 64);
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 300 && long > 20, "{compared} compared, {long} past 64 steps");
+    }
+
     #[test]
     fn growing_the_bits_keeps_them() {
         let grid = Grid::from_ascii("....");

@@ -19,6 +19,11 @@ use mapf_core::{Cell, Grid};
 
 const NONE: u32 = u32::MAX;
 
+/// A search gives up once it holds more than this many nodes per expansion allowed
+/// (each expansion makes one per safe interval a neighbour can be reached in, usually
+/// one or two), so that its memory stays within [`crate::improve::estimated_bytes`].
+pub const NODES_PER_EXPANSION: u64 = 8;
+
 #[derive(Clone, Copy, Debug)]
 struct Node {
     cell: Cell,
@@ -170,31 +175,33 @@ impl Sipp {
                 return Safe::Path(self.path_to(id));
             }
             expanded += 1;
-            if expanded > max_expansions {
+            if expanded > max_expansions || self.nodes.len() as u64 > NODES_PER_EXPANSION * max_expansions {
                 self.expanded += expanded;
                 return Safe::GaveUp;
             }
             let last_arrival = node.hi.saturating_add(1);
             // The neighbours' timelines first, all at once: each is a cache miss, and
             // these do not wait for one another.
-            let mut around = [(node.cell, 0u32); 4];
+            let mut around = [(node.cell, 0u32, 0u32); 4];
             let mut count = 0;
             for next in grid.neighbors(node.cell) {
                 debug_assert!(count < around.len(), "a 4-connected grid");
-                if dist.get(next) != UNREACHABLE {
-                    around[count] = (next, table.next_free(next, node.t + 1));
+                let d = dist.get(next);
+                // arrivals later than `limit - d` are over the limit: not even scanned
+                if d != UNREACHABLE && d <= limit {
+                    around[count] = (next, table.next_free(next, node.t + 1), last_arrival.min(limit - d));
                     count += 1;
                 }
             }
-            for &(next, first) in &around[..count] {
+            for &(next, first, latest) in &around[..count] {
                 let (nodes, open, seen) = (&mut self.nodes, &mut self.open, &mut self.seen);
-                arrivals(table, next, first, last_arrival, |hi, mut t| {
+                arrivals(table, next, first, latest, |hi, mut t| {
                     // Leaving at t - 1 is safe at `node.cell` (inside its interval); the
                     // arrival is, unless it swaps with someone coming the other way.
-                    while t <= hi.min(last_arrival) && table.blocked(node.cell, next, t - 1) {
+                    while t <= hi.min(latest) && table.blocked(node.cell, next, t - 1) {
                         t += 1;
                     }
-                    if t > hi.min(last_arrival) {
+                    if t > hi.min(latest) {
                         return;
                     }
                     let f = f_of(next, t);

@@ -224,7 +224,8 @@ impl ParallelBypass {
         let mut table = Cat::new(p.instance.grid.num_cells());
         // Every path moves at least its distance, and most paths are about that long:
         // sized once, the table does not grow and rehash between batches (the serial part).
-        let dists = (0..n).map(|a| p.dist[a].get(p.instance.starts[a]) as usize);
+        let dists = (0..n).map(|a| p.dist[a].get(p.instance.starts[a])).filter(|&d| d != lowlevel::UNREACHABLE);
+        let dists = dists.map(|d| d as usize);
         let (longest, moves) = dists.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
         table.reserve(longest, moves);
         let found = plan_in_batches(&order, &mut table, self.root_batch, plan, check)?;
