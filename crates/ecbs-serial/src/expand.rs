@@ -74,7 +74,8 @@ impl Kept {
         }
     }
 
-    /// Called at the end of a run on `problem` (or with `None` when the run built none).
+    /// Records the run's tables: with `None` as a run starts (so that a run that builds
+    /// none hands over nothing stale), then with the run's `problem` once it is built.
     pub fn after_run(&mut self, problem: Option<&Problem>) {
         self.tables = if self.keep { problem.map(|p| p.dist.clone()) } else { None };
     }

@@ -745,7 +745,7 @@ mod tests {
     }
 
     /// A valid plan on a random `side` x `side` map: agents planned one after another
-    /// with [`ShortestSafe`](crate::reserve::ShortestSafe) (those that find no path within a generous limit are left
+    /// with the space-time A* (`astar`; those that find no path within a generous limit are left
     /// out), each after waiting a random while at its start so that there is something to
     /// improve.
     fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
@@ -754,7 +754,7 @@ mod tests {
         let (starts, goals) = random_agents(&grid, agents, seed).unwrap();
         let dist = crate::build_all(&grid, &goals);
         let mut table = Reservations::new(grid.num_cells(), 64);
-        let mut search = crate::reserve::ShortestSafe::new();
+        let mut search = crate::astar::ShortestSafe::new();
         let (mut s, mut g, mut paths) = (Vec::new(), Vec::new(), Vec::new());
         for a in 0..agents {
             let Safe::Path(p) = search.search(&grid, &dist[a], (starts[a], goals[a]), &table, 400, 1_000_000) else {

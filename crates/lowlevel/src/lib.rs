@@ -2,6 +2,8 @@
 //! distance tables, constraint sets, the conflict-avoidance table and the space-time
 //! focal search.
 
+#[cfg(test)]
+mod astar;
 pub mod batch;
 pub mod cat;
 pub mod constraints;
@@ -19,5 +21,5 @@ pub use dist::{DistTable, UNREACHABLE, build_all, table_bytes};
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
 pub use improve::{ImproveConfig, Improving, improve};
 pub use per_thread::PerThread;
-pub use reserve::{Reservations, Safe, ShortestSafe};
+pub use reserve::{Reservations, Safe};
 pub use sipp::Sipp;

@@ -1,21 +1,20 @@
-//! Shortest paths among fixed paths: the reservation table of a conflict-free plan and a
-//! space-time A* that plans one agent so that it collides with none of them (vertex,
-//! edge or target conflicts). This is the replanning step of a solution-improvement
-//! phase: take agents out of a valid plan, plan them again one after another, keep the
-//! new paths if they cost less.
+//! The reservation table of a conflict-free plan, which the safe-interval search
+//! ([`crate::sipp`]) plans one agent against so that it collides with none of the
+//! others (vertex, edge or target conflicts). This is the replanning step of a
+//! solution-improvement phase: take agents out of a valid plan, plan them again one
+//! after another, keep the new paths if they cost less.
 //!
 //! The table holds, per agent, its path `p` as states `(p[t], t)` for `t < p.len() - 1`
 //! and from `t = p.len() - 1` on the agent rests on its last cell (its goal). Agents
 //! that are in the table never conflict with each other (callers insert only paths
 //! planned against it).
 
-use crate::dist::{DistTable, UNREACHABLE};
 use crate::focal::state_key;
 use hashbrown::HashMap;
 use hashbrown::hash_map::Entry;
-use mapf_core::{Cell, Grid};
+use mapf_core::Cell;
 
-const NOBODY: u32 = u32::MAX;
+pub(crate) const NOBODY: u32 = u32::MAX;
 
 /// At most this many entries (4 bytes each) in the dense part of a [`Reservations`].
 pub const DENSE_STATES: usize = 1 << 22;
@@ -116,7 +115,7 @@ impl Reservations {
     /// (`from != to`). Only moving states have a non-zero code, so the code alone
     /// tells; it sits next to the busy bits the search has just read.
     #[inline]
-    fn swapped(&self, from: Cell, to: Cell, t: u32) -> bool {
+    pub(crate) fn swapped(&self, from: Cell, to: Cell, t: u32) -> bool {
         let Some(slot) = self.row(to).get((t / 64) as usize) else { return false };
         let b = t % 64;
         let code = (slot.next[0] >> b & 1) | (slot.next[1] >> b & 1) << 1 | (slot.next[2] >> b & 1) << 2;
@@ -278,8 +277,8 @@ impl Reservations {
     }
 
     /// Whether an agent on `path` (non-empty, resting on its last cell from its last
-    /// step on) would collide with nobody in the table: the rules [`ShortestSafe`] plans
-    /// by. Used to check a path planned against an older state of the table.
+    /// step on) would collide with nobody in the table: the rules the search
+    /// ([`crate::sipp::Sipp`]) plans by. Used to check a path planned against an older state of the table.
     pub fn admits(&self, path: &[Cell]) -> bool {
         let end = path.len() - 1;
         let goal = path[end];
@@ -322,54 +321,7 @@ fn step_code(c: Cell, next: Cell) -> u64 {
     }
 }
 
-/// OPEN of a search by integer `f` up to a limit: a stack per value. The heuristics are
-/// consistent, so the lowest non-empty bucket only moves up; the node pushed last (a
-/// child of the last expansion: the deepest) comes out first among equal `f`.
-#[derive(Debug, Default)]
-pub(crate) struct Buckets {
-    lists: Vec<Vec<u32>>,
-    /// The buckets the current search may fill (`0..used`).
-    used: usize,
-    lowest: usize,
-}
-
-impl Buckets {
-    /// Empties the queue for values `0..=max_f`.
-    pub(crate) fn reset(&mut self, max_f: u32) {
-        for b in &mut self.lists[..self.used] {
-            b.clear();
-        }
-        self.used = max_f as usize + 1;
-        if self.lists.len() < self.used {
-            self.lists.resize_with(self.used, Vec::new);
-        }
-        self.lowest = 0;
-    }
-
-    /// Pushes node `id` with value `f` (at most the `max_f` of the last reset).
-    #[inline]
-    pub(crate) fn push(&mut self, f: u32, id: u32) {
-        self.lists[f as usize].push(id);
-    }
-
-    /// A node of the lowest value, the last pushed among them.
-    #[inline]
-    pub(crate) fn pop(&mut self) -> Option<u32> {
-        while self.lowest < self.used && self.lists[self.lowest].is_empty() {
-            self.lowest += 1;
-        }
-        self.lists.get_mut(self.lowest).and_then(|b| b.pop())
-    }
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Node {
-    cell: Cell,
-    t: u32,
-    parent: u32,
-}
-
-/// What a [`ShortestSafe`] search found out.
+/// What a search among reserved paths ([`crate::sipp::Sipp`]) found out.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Safe {
     /// A shortest path that collides with no one in the table.
@@ -382,155 +334,12 @@ pub enum Safe {
     GaveUp,
 }
 
-/// Space-time A* among reserved paths, with reusable scratch space.
-#[derive(Debug)]
-pub struct ShortestSafe {
-    nodes: Vec<Node>,
-    /// At most this many states in the dense part of the visited table.
-    dense_cap: usize,
-    open: Buckets,
-    /// Generated states: `stamp[t * cells + cell] == generation` for `t < window`, the
-    /// rest in `seen`.
-    stamp: Vec<u32>,
-    generation: u32,
-    cells: usize,
-    seen: HashMap<u64, ()>,
-    /// Expansions over all searches.
-    pub expanded: u64,
-}
-
-impl Default for ShortestSafe {
-    fn default() -> Self {
-        ShortestSafe::with_dense_cap(DENSE_STATES)
-    }
-}
-
-impl ShortestSafe {
-    pub fn new() -> ShortestSafe {
-        ShortestSafe::default()
-    }
-
-    /// A search whose visited table keeps at most `cap` states dense (the rest hashed;
-    /// [`DENSE_STATES`] by default).
-    pub fn with_dense_cap(cap: usize) -> ShortestSafe {
-        ShortestSafe {
-            nodes: Vec::new(),
-            dense_cap: cap,
-            open: Buckets::default(),
-            stamp: Vec::new(),
-            generation: 0,
-            cells: 0,
-            seen: HashMap::new(),
-            expanded: 0,
-        }
-    }
-
-    /// A shortest path from `start` to `goal` that collides with nobody in `table` and
-    /// after which nobody passes `goal`, or why there is none. Paths no longer than
-    /// `limit` (arrival time) are searched; `max_expansions` bounds the work.
-    pub fn search(
-        &mut self,
-        grid: &Grid,
-        dist: &DistTable,
-        (start, goal): (Cell, Cell),
-        table: &Reservations,
-        limit: u32,
-        max_expansions: u64,
-    ) -> Safe {
-        let cells = grid.num_cells();
-        let limit = table.search_limit(limit, cells);
-        self.nodes.clear();
-        self.open.reset(limit);
-        self.seen.clear();
-        let window = (limit as usize + 1).min(self.dense_cap / cells.max(1));
-        if self.cells != cells || self.generation == u32::MAX {
-            self.stamp.clear();
-            self.generation = 0;
-            self.cells = cells;
-        }
-        if self.stamp.len() < window * cells {
-            self.stamp.resize(window * cells, 0);
-        }
-        self.generation += 1;
-        let generation = self.generation;
-        if table.taken(start, 0) || dist.get(start) == UNREACHABLE {
-            return Safe::NoPath;
-        }
-        // The agent may stop on its goal only once nobody passes it any more.
-        let earliest = table.last_pass(goal).map_or(0, |t| t + 1);
-        if table.resting[goal.idx()].1 != NOBODY {
-            return Safe::NoPath;
-        }
-        let h = |c: Cell, t: u32| dist.get(c).max(earliest.saturating_sub(t));
-        let push = |s: &mut ShortestSafe, cell: Cell, t: u32, parent: u32| {
-            let f = t + h(cell, t);
-            if f > limit {
-                return;
-            }
-            let id = s.nodes.len() as u32;
-            s.nodes.push(Node { cell, t, parent });
-            s.open.push(f, id);
-        };
-        // Marks `(cell, t)` generated; returns whether it was new.
-        let first_visit = |s: &mut ShortestSafe, cell: Cell, t: u32| -> bool {
-            if (t as usize) < window {
-                let e = &mut s.stamp[t as usize * cells + cell.idx()];
-                let new = *e != generation;
-                *e = generation;
-                new
-            } else {
-                s.seen.insert(state_key(cell, t), ()).is_none()
-            }
-        };
-        first_visit(self, start, 0);
-        push(self, start, 0, u32::MAX);
-        let mut expanded = 0u64;
-        while let Some(id) = self.open.pop() {
-            let Node { cell, t, .. } = self.nodes[id as usize];
-            if cell == goal && t >= earliest {
-                self.expanded += expanded;
-                return Safe::Path(self.path_to(id));
-            }
-            expanded += 1;
-            if expanded > max_expansions {
-                self.expanded += expanded;
-                return Safe::GaveUp;
-            }
-            let moves = std::iter::once(cell).chain(grid.neighbors(cell));
-            for next in moves {
-                if dist.get(next) == UNREACHABLE || table.blocked(cell, next, t) {
-                    continue;
-                }
-                if first_visit(self, next, t + 1) {
-                    push(self, next, t + 1, id);
-                }
-            }
-        }
-        self.expanded += expanded;
-        Safe::NoPath
-    }
-
-    /// Makes the next searches run through the wrap of the generation counter.
-    #[cfg(test)]
-    fn near_wrap(&mut self) {
-        self.generation = u32::MAX - 1;
-    }
-
-    fn path_to(&self, mut id: u32) -> Vec<Cell> {
-        let mut path = Vec::with_capacity(self.nodes[id as usize].t as usize + 1);
-        while id != u32::MAX {
-            let n = self.nodes[id as usize];
-            path.push(n.cell);
-            id = n.parent;
-        }
-        path.reverse();
-        path
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::astar::ShortestSafe;
+    use crate::dist::{DistTable, UNREACHABLE};
+    use mapf_core::Grid;
 
     fn cells(grid: &Grid, xy: &[(u32, u32)]) -> Vec<Cell> {
         xy.iter().map(|&(x, y)| grid.cell_at(x, y).unwrap()).collect()

@@ -1,7 +1,7 @@
 //! Safe-interval path planning (SIPP; Phillips and Likhachev, 2011) among reserved
-//! paths: the same answers as [`ShortestSafe`](crate::reserve::ShortestSafe), a shortest
-//! path that collides with nobody in a [`Reservations`] table and after which nobody
-//! passes the goal, from far fewer states.
+//! paths: a shortest path that collides with nobody in a [`Reservations`] table and
+//! after which nobody passes the goal, with far fewer states than a space-time A* (the
+//! tests hold its arrivals to one, `astar`, and to a breadth-first search).
 //!
 //! A cell's safe intervals are the gaps between the times someone stands on it (its
 //! timeline) and before an agent comes to rest on it for good. A search state is a cell
@@ -10,11 +10,11 @@
 //! into one. From `(u, [lo, hi])` reached at `g`, a move to a neighbour `v` may leave at
 //! any time in `g..=hi`; it arrives in each safe interval of `v` that overlaps
 //! `g + 1..=hi + 1`, at the earliest time that is not a swap with someone coming the
-//! other way. Arrivals are earliest per state, so A* on them (the heuristic is the same
-//! as `ShortestSafe`'s, consistent) finds a shortest path.
+//! other way. Arrivals are earliest per state, so A* on them (with a consistent
+//! heuristic: the distance, raised to the goal's first free time) finds a shortest path.
 
 use crate::dist::{DistTable, UNREACHABLE};
-use crate::reserve::{Buckets, Reservations, Safe};
+use crate::reserve::{Reservations, Safe};
 use mapf_core::{Cell, Grid};
 
 const NONE: u32 = u32::MAX;
@@ -90,6 +90,46 @@ impl Seen {
     }
 }
 
+/// OPEN of a search by integer `f` up to a limit: a stack per value. The heuristics are
+/// consistent, so the lowest non-empty bucket only moves up; the node pushed last (a
+/// child of the last expansion: the deepest) comes out first among equal `f`.
+#[derive(Debug, Default)]
+pub(crate) struct Buckets {
+    lists: Vec<Vec<u32>>,
+    /// The buckets the current search may fill (`0..used`).
+    used: usize,
+    lowest: usize,
+}
+
+impl Buckets {
+    /// Empties the queue for values `0..=max_f`.
+    pub(crate) fn reset(&mut self, max_f: u32) {
+        for b in &mut self.lists[..self.used] {
+            b.clear();
+        }
+        self.used = max_f as usize + 1;
+        if self.lists.len() < self.used {
+            self.lists.resize_with(self.used, Vec::new);
+        }
+        self.lowest = 0;
+    }
+
+    /// Pushes node `id` with value `f` (at most the `max_f` of the last reset).
+    #[inline]
+    pub(crate) fn push(&mut self, f: u32, id: u32) {
+        self.lists[f as usize].push(id);
+    }
+
+    /// A node of the lowest value, the last pushed among them.
+    #[inline]
+    pub(crate) fn pop(&mut self) -> Option<u32> {
+        while self.lowest < self.used && self.lists[self.lowest].is_empty() {
+            self.lowest += 1;
+        }
+        self.lists.get_mut(self.lowest).and_then(|b| b.pop())
+    }
+}
+
 /// SIPP among reserved paths, with reusable scratch space.
 #[derive(Debug, Default)]
 pub struct Sipp {
@@ -131,8 +171,7 @@ impl Sipp {
     }
 
     /// A shortest path from `start` to `goal` that collides with nobody in `table` and
-    /// after which nobody passes `goal`, or why there is none: the contract of
-    /// [`ShortestSafe::search`](crate::reserve::ShortestSafe::search). Paths no longer
+    /// after which nobody passes `goal`, or why there is none ([`Safe`]). Paths no longer
     /// than `limit` (arrival time) are searched; `max_expansions` bounds the work (one
     /// expansion is one safe interval, not one timestep).
     pub fn search(
@@ -196,9 +235,10 @@ impl Sipp {
             for &(next, first, latest) in &around[..count] {
                 let (nodes, open, seen) = (&mut self.nodes, &mut self.open, &mut self.seen);
                 arrivals(table, next, first, latest, |hi, mut t| {
-                    // Leaving at t - 1 is safe at `node.cell` (inside its interval); the
-                    // arrival is, unless it swaps with someone coming the other way.
-                    while t <= hi.min(latest) && table.blocked(node.cell, next, t - 1) {
+                    // Leaving at t - 1 is safe at `node.cell` (inside its interval) and
+                    // arriving at `t` is (inside `next`'s), unless the move swaps with
+                    // someone coming the other way: `blocked`'s vertex half cannot hold.
+                    while t <= hi.min(latest) && table.swapped(node.cell, next, t - 1) {
                         t += 1;
                     }
                     if t > hi.min(latest) {

@@ -216,17 +216,18 @@ impl ParallelBypass {
             };
             budget.check_held(0, held).map_err(Failure::Stopped)
         };
+        // every start reaches its goal (`precheck`)
+        let to_go: Vec<u32> = (0..n).map(|a| p.dist[a].get(p.instance.starts[a])).collect();
         let mut order: Vec<usize> = (0..n).collect();
         if self.root_order == RootOrder::Shortest {
             // stable: ties keep index order
-            order.sort_by_key(|&a| p.dist[a].get(p.instance.starts[a]));
+            order.sort_by_key(|&a| to_go[a]);
         }
         let mut table = Cat::new(p.instance.grid.num_cells());
         // Every path moves at least its distance, and most paths are about that long:
         // sized once, the table does not grow and rehash between batches (the serial part).
-        let dists = (0..n).map(|a| p.dist[a].get(p.instance.starts[a])).filter(|&d| d != lowlevel::UNREACHABLE);
-        let dists = dists.map(|d| d as usize);
-        let (longest, moves) = dists.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
+        let reachable = to_go.iter().filter(|&&d| d != lowlevel::UNREACHABLE).map(|&d| d as usize);
+        let (longest, moves) = reachable.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
         table.reserve(longest, moves);
         let found = plan_in_batches(&order, &mut table, self.root_batch, plan, check)?;
         let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
