@@ -39,16 +39,6 @@ pub enum DistributionArg {
     Portfolio,
 }
 
-/// The order in which PB-ECBS's root plans the agents (`--root-order`).
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum RootOrderArg {
-    /// By index, as serial ECBS
-    Index,
-    /// Shortest start-goal distance first: agents that arrive early are seen by those
-    /// that pass their goals later
-    Shortest,
-}
-
 /// The solver parameters of `mapf solve`, already range-checked by the parser.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -72,7 +62,7 @@ pub struct Params {
     pub root_cap: Option<u64>,
     pub min_yield: Option<f64>,
     /// PB-ECBS: the root's planning order (`None`: the solver's default).
-    pub root_order: Option<RootOrderArg>,
+    pub root_order: Option<RootOrder>,
     /// The low level's FOCAL order (`None`: the solver's default: 0 for ECBS and
     /// DP-ECBS, [`pb_ecbs::DEFAULT_GREED`] for PB-ECBS).
     pub ll_greed: Option<u32>,
@@ -111,9 +101,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             params.root_batch.map(|b| format!("--root-batch {b}")),
             params.root_cap.map(|c| format!("--root-cap {c}")),
             params.min_yield.map(|y| format!("--min-yield {y}")),
-            params
-                .root_order
-                .map(|o| format!("--root-order {}", o.to_possible_value().expect("no skipped variants").get_name())),
+            params.root_order.map(|o| format!("--root-order {}", o.name())),
         ];
         if let Some(flag) = given.into_iter().flatten().next() {
             return Err(Failure::input(format!("{flag}: this option is for --algo pb-ecbs only")));
@@ -147,11 +135,7 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
             root_batch: params.root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH),
             root_effort_cap: params.root_cap.map_or(pb_ecbs::DEFAULT_ROOT_EFFORT_CAP, |c| (c > 0).then_some(c)),
             min_yield: params.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
-            root_order: match params.root_order {
-                None => pb_ecbs::DEFAULT_ROOT_ORDER,
-                Some(RootOrderArg::Index) => RootOrder::Index,
-                Some(RootOrderArg::Shortest) => RootOrder::Shortest,
-            },
+            root_order: params.root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER),
             ..PbConfig::default()
         }))),
     }
@@ -232,7 +216,7 @@ mod tests {
                 (Params { root_batch: Some(1), ..params() }, "--root-batch 1"),
                 (Params { root_cap: Some(0), ..params() }, "--root-cap 0"),
                 (Params { min_yield: Some(0.25), ..params() }, "--min-yield 0.25"),
-                (Params { root_order: Some(RootOrderArg::Index), ..params() }, "--root-order index"),
+                (Params { root_order: Some(RootOrder::Index), ..params() }, "--root-order index"),
             ];
             for (p, flag) in cases {
                 let Err(e) = build(algo, &p) else { panic!("{flag} accepted with {name}") };
@@ -245,7 +229,7 @@ mod tests {
             root_batch: Some(1),
             root_cap: Some(0),
             min_yield: Some(0.0),
-            root_order: Some(RootOrderArg::Index),
+            root_order: Some(RootOrder::Index),
             ..params()
         };
         assert_eq!(build(Algo::PbEcbs, &all).unwrap().name(), "pb-ecbs");

@@ -2,7 +2,7 @@
 //! returned solution with the independent validator (design.md section 1), then report
 //! on stderr and write the LaCAM-format solution file and the stats JSON.
 
-use crate::algo::{self, Algo, DistributionArg, Params, RootOrderArg};
+use crate::algo::{self, Algo, DistributionArg, Params};
 use crate::exit::{CliResult, Code, Failure, WithCode};
 use crate::load::{self, Loaded};
 use anyhow::Context;
@@ -81,9 +81,10 @@ pub struct SolveArgs {
     pub min_yield: Option<f64>,
 
     /// PB-ECBS: the order in which the root plans the agents, each seeing those before
-    /// it [default: shortest]
-    #[arg(long, value_enum, value_name = "ORDER")]
-    pub root_order: Option<RootOrderArg>,
+    /// it: `shortest` start-goal distance first (agents that arrive early are then seen by
+    /// those that pass their goals later) or `index`, as serial ECBS [default: shortest]
+    #[arg(long, value_name = "ORDER", value_parser = root_order_parser())]
+    pub root_order: Option<pb_ecbs::RootOrder>,
 
     /// DP-ECBS: how the threads share the search (where the children of an expanded node go)
     #[arg(long, value_enum, default_value_t = DistributionArg::Portfolio)]
@@ -395,6 +396,14 @@ pub fn parse_count(s: &str) -> Result<usize, String> {
         }
         Err(_) => Err(format!("must be a whole number >= 1, not '{s}'")),
     }
+}
+
+/// `--root-order`: one of [`pb_ecbs::RootOrder`]'s names (clap lists them in the help and
+/// in the error for any other word).
+fn root_order_parser() -> impl clap::builder::TypedValueParser<Value = pb_ecbs::RootOrder> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(pb_ecbs::RootOrder::ALL.map(pb_ecbs::RootOrder::name))
+        .map(|s: String| pb_ecbs::RootOrder::parse(&s).expect("a possible value"))
 }
 
 /// `--ll-greed`: a whole number from 0 to [`MAX_GREED`].
