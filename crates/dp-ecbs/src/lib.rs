@@ -18,10 +18,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// Where a thread sends the children of a node it expands.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Distribution {
-    /// Each child to a uniformly random thread (itself included), seeded per thread.
-    Random { seed: u64 },
+    /// Each child to a uniformly random thread (itself included), seeded per thread from
+    /// [`DpConfig::seed`].
+    Random,
     /// One child stays, the one FOCAL prefers (fewer conflicts, then lower cost, then
     /// the first); the other goes to thread `(i + 1) mod N`.
     Deterministic,
@@ -40,6 +42,7 @@ pub enum Distribution {
     /// ends the run. Thread 0's search is serial ECBS's; its pace is not when the threads
     /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
     /// (Not one of the paper's rules.)
+    #[default]
     Portfolio,
 }
 
@@ -50,6 +53,23 @@ pub enum Distribution {
 pub const PORTFOLIO_FIRST: usize = 0;
 
 impl Distribution {
+    pub const ALL: [Distribution; 4] =
+        [Distribution::Portfolio, Distribution::Deterministic, Distribution::Random, Distribution::Leader];
+
+    /// The name in experiment files, records and on command lines (as serde writes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Distribution::Random => "random",
+            Distribution::Deterministic => "deterministic",
+            Distribution::Leader => "leader",
+            Distribution::Portfolio => "portfolio",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Distribution> {
+        Distribution::ALL.into_iter().find(|d| d.name() == s)
+    }
+
     /// How thread `me` chooses the conflict it splits on under this rule, given the
     /// configuration's own choice (thread 0's, and every thread's under the other rules).
     /// A portfolio helper's seed is `me`, mixed with the configured seed if thread 0 is
@@ -81,11 +101,13 @@ pub struct DpConfig {
     /// the portfolio rule the trees share the cores).
     pub threads: usize,
     pub distribution: Distribution,
+    /// The seed of the random rule.
+    pub seed: u64,
 }
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Portfolio }
+        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Portfolio, seed: 0 }
     }
 }
 
@@ -131,6 +153,7 @@ impl Solver for DpEcbs {
                 self.kept.after_run(Some(&problem));
                 let shared = Shared::new(threads);
                 let rule = cfg.distribution;
+                let seed = cfg.seed;
                 let mut expanders: Vec<Expander> = (0..threads)
                     .map(|i| {
                         let mut ex = Expander::new(problem.clone(), cfg.ecbs.bypass, cfg.ecbs.ll_effort_cap);
@@ -144,7 +167,7 @@ impl Solver for DpEcbs {
                         .enumerate()
                         .map(|(i, ex)| {
                             let shared = &shared;
-                            s.spawn(move || worker::work(i, shared, ex, budget, rule))
+                            s.spawn(move || worker::work(i, shared, ex, budget, rule, seed))
                         })
                         .collect();
                     handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
@@ -191,7 +214,7 @@ mod tests {
 
     #[test]
     fn portfolio_threads_split_in_orders_of_their_own() {
-        let rules = [Distribution::Random { seed: 1 }, Distribution::Deterministic, Distribution::Leader];
+        let rules = [Distribution::Random, Distribution::Deterministic, Distribution::Leader];
         for configured in [ConflictChoice::Earliest, ConflictChoice::Busiest] {
             for rule in rules {
                 assert!((0..4).all(|me| rule.choice(me, configured) == configured), "{rule:?}");

@@ -31,13 +31,14 @@ pub fn work(
     ex: &mut Expander,
     budget: &Budget,
     rule: Distribution,
+    seed: u64,
 ) -> (ThreadStats, Option<RootFigures>) {
     let n = shared.threads();
     let w = ex.problem.w;
     let mut stats = ThreadStats::default();
     let mut open: FocalQueue<HlNode> = FocalQueue::new();
     let mut rng = match rule {
-        Distribution::Random { seed } => Some(ChaCha8Rng::seed_from_u64(thread_seed(seed, me))),
+        Distribution::Random => Some(ChaCha8Rng::seed_from_u64(thread_seed(seed, me))),
         Distribution::Deterministic | Distribution::Leader | Distribution::Portfolio => None,
     };
     let portfolio = rule == Distribution::Portfolio;

@@ -19,7 +19,7 @@ fn instance(w: u32, h: u32, obstacles: f64, agents: usize, seed: u64) -> Option<
 }
 
 fn dp(threads: usize, distribution: Distribution, w: f64) -> DpEcbs {
-    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution })
+    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution, seed: 0 })
 }
 
 /// Checks a report: a solution is valid and within its own bound.
@@ -39,9 +39,7 @@ fn one_thread_equals_serial_ecbs() {
         let Some(inst) = instance(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
         let serial = Ecbs::new(EcbsConfig::default()).solve(&inst, &budget);
-        for d in
-            [Distribution::Random { seed }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio]
-        {
+        for d in [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio] {
             let r = dp(1, d, 2.0).solve(&inst, &budget);
             check_report(&inst, &r, 2.0);
             assert_eq!(r.outcome.status(), serial.outcome.status(), "{}", inst.name);
@@ -66,12 +64,8 @@ fn parallel_runs_solve_and_stay_in_bound() {
     for seed in 0..6 {
         let inst = instance(16, 16, 0.15, 40, seed).expect("instance");
         for threads in [2, 3, 8] {
-            for d in [
-                Distribution::Random { seed },
-                Distribution::Deterministic,
-                Distribution::Leader,
-                Distribution::Portfolio,
-            ] {
+            for d in [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio]
+            {
                 let r = dp(threads, d, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
@@ -119,7 +113,7 @@ proptest! {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
-            let d = [Distribution::Random { seed: 7 }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio][rule];
+            let d = [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio][rule];
             let cap = if matches!(exact.outcome, Outcome::Infeasible(_)) { 300 } else { 5_000 };
             let r = dp(threads, d, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
             check_report(&inst, &r, w);
@@ -154,7 +148,7 @@ fn stress_many_short_eight_thread_runs() {
         let Some(inst) = instance(side, side, 0.2, agents, seed) else { continue };
         let cap = 1 + seed % 200;
         let d = match seed % 4 {
-            0 => Distribution::Random { seed },
+            0 => Distribution::Random,
             1 => Distribution::Deterministic,
             2 => Distribution::Leader,
             _ => Distribution::Portfolio,

@@ -4,11 +4,12 @@
 #![allow(clippy::print_stdout, reason = "the written paths are the command's output")]
 
 use crate::exit::{CliResult, Code, Failure, WithCode};
-use crate::solve::{parse_count, write_file};
+use crate::solve::write_file;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use mapf_core::movingai::{self, write_map, write_scen};
 use mapf_core::{Grid, Instance, generate};
+use mapf_solvers::parse::count as parse_count;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 

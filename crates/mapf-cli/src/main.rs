@@ -2,7 +2,6 @@
 //! validate solution files, and generate instances. Only this binary prints; the
 //! solvers report through `SolveReport` (ARCHITECTURE.md: solvers never print).
 
-mod algo;
 mod exit;
 mod r#gen;
 mod load;

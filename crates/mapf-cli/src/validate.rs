@@ -32,7 +32,7 @@ pub struct ValidateArgs {
 
     /// Number of agents of the instance [default: the file's agents=]
     #[arg(short = 'k', visible_short_alias = 'N', long, value_name = "K", allow_negative_numbers = true,
-          value_parser = crate::solve::parse_count)]
+          value_parser = mapf_solvers::parse::count)]
     pub agents: Option<usize>,
 }
 

@@ -87,9 +87,14 @@ fn default_run_uses_the_builtin_instance_and_round_trips_through_validate() {
     let dir = temp("default");
     let (out, stats) = (dir.join("result.txt"), dir.join("stats.json"));
     let run = mapf(&["solve", "-o", &s(&out), "--stats", &s(&stats)]);
-    run.expect(0, &["built-in default instance", "solved: 100 agents, SOC "]);
+    run.expect(0, &["built-in default instance", "auto picked ", "solved: 100 agents, SOC "]);
     let text = std::fs::read_to_string(&out).unwrap();
-    assert!(text.starts_with("agents=100\nmap_file=builtin-random-32-32-20.map\nsolver=ecbs\nsolved=1\n"), "{text}");
+    // auto picks DP-ECBS on every core, serial ECBS on one
+    let picked = if std::thread::available_parallelism().map_or(1, |n| n.get()) > 1 { "dp-ecbs" } else { "ecbs" };
+    let head = format!("agents=100\nmap_file=builtin-random-32-32-20.map\nsolver={picked}\nsolved=1\n");
+    assert!(text.starts_with(&head), "{text}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["stats"]["auto"]["solver"], picked, "{json}");
     assert!(text.contains("\nseed=0\n") && text.contains("\nsolution=\n0:("), "{text}");
 
     mapf(&["validate", "--solution", &s(&out)]).expect(0, &["valid: 100 agents"]);
@@ -246,7 +251,11 @@ fn bad_parameters_exit_2_naming_the_problem() {
         (&["--time-limit", "-2"], "time limit"),
         (&["-k", "0"], "--agents"),
         (&["--threads", "0"], "--threads"),
-        (&["--threads", "2"], "ecbs is serial"),
+        (&["--algo", "ecbs", "--threads", "2"], "--threads 2: this option is for --algo auto or dp-ecbs or pb-ecbs"),
+        (&["--algo", "ecbs", "--distribution", "random"], "--distribution random: this option is for --algo dp-ecbs"),
+        (&["--alpha", "4"], "--alpha 4: this option is for --algo pb-ecbs only (not auto)"),
+        (&["--seed", "-1"], "must be a whole number >= 0"),
+        (&["--ll-cap", "-1"], "must be a whole number >= 0"),
         (&["--max-expansions", "0"], "--max-expansions"),
         (&["--algo", "cbs"], "--algo"),
     ];

@@ -17,5 +17,5 @@ pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
 pub use solution::{Path, Solution, arrival_time, position};
 pub use solver::{
-    Budget, Handoff, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
+    AutoChoice, Budget, Handoff, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
 };

@@ -260,6 +260,18 @@ pub struct Stats {
     /// What the improvement after the search did (runs with one only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub improve: Option<ImproveFigures>,
+    /// What `auto` picked for this instance, and why (its runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub auto: Option<AutoChoice>,
+}
+
+/// The solver `auto` picked: `solver` names it as `--algo` does.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AutoChoice {
+    pub solver: String,
+    pub threads: usize,
+    /// The measurement that decided it, in words.
+    pub reason: String,
 }
 
 /// The improvement after the search (`lowlevel::improve`): `soc` is the improved SOC.

@@ -1,0 +1,154 @@
+//! `--algo auto`: measure the instance before the search and pick the solver for it, as
+//! the paper's "targeted" parallelization asks: DP-ECBS where a few agents interact
+//! strongly (its threads explore different branches of a deep tree), PB-ECBS where many
+//! agents interact weakly (its threads share the bypass and the conflict counting of wide
+//! nodes). The rule and the sweep it comes from are in `docs/auto.md`.
+
+use crate::spec::{Algo, SolverSpec};
+use mapf_core::{AutoChoice, Budget, Handoff, Instance, SolveReport, Solver};
+
+/// From this many agents on, an instance is large...
+pub const LARGE_AGENTS: usize = 500;
+/// ...when its agents cover less than this share of the free cells (otherwise it is
+/// dense, however many agents it has).
+pub const SPARSE_DENSITY: f64 = 0.15;
+
+/// What `auto` measures, in O(cells + agents).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Features {
+    pub agents: usize,
+    pub free_cells: usize,
+    /// Agents per free cell.
+    pub density: f64,
+}
+
+impl Features {
+    pub fn of(instance: &Instance) -> Features {
+        let agents = instance.num_agents();
+        let free_cells = instance.grid.num_cells();
+        Features { agents, free_cells, density: agents as f64 / free_cells.max(1) as f64 }
+    }
+}
+
+/// A solver picked for an instance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pick {
+    /// [`Algo::Ecbs`], [`Algo::DpEcbs`] (its default rule, the portfolio) or
+    /// [`Algo::PbEcbs`].
+    pub algo: Algo,
+    pub threads: usize,
+    pub reason: String,
+}
+
+/// The rule: PB-ECBS for many agents at low density, else DP-ECBS's portfolio, which on
+/// one thread is serial ECBS itself.
+pub fn pick(f: &Features, threads: usize) -> Pick {
+    let (n, d) = (f.agents, f.density);
+    if n >= LARGE_AGENTS && d < SPARSE_DENSITY {
+        let reason = format!(
+            "{n} agents (>= {LARGE_AGENTS}) on {} free cells, density {d:.3} < {SPARSE_DENSITY}: many weakly \
+             interacting agents",
+            f.free_cells
+        );
+        return Pick { algo: Algo::PbEcbs, threads, reason };
+    }
+    let why = if n < LARGE_AGENTS {
+        format!("{n} agents (< {LARGE_AGENTS})")
+    } else {
+        format!("density {d:.3} (>= {SPARSE_DENSITY}) with {n} agents")
+    };
+    if threads == 1 {
+        return Pick { algo: Algo::Ecbs, threads, reason: format!("{why} on one thread") };
+    }
+    Pick { algo: Algo::DpEcbs, threads, reason: format!("{why}: few strongly interacting agents") }
+}
+
+/// The `auto` solver: picks per instance, then runs the pick with the specification's
+/// other options (the ones every solver takes).
+pub struct Auto {
+    spec: SolverSpec,
+    keep: bool,
+    last: Option<Box<dyn Solver>>,
+}
+
+impl Auto {
+    pub fn new(spec: SolverSpec) -> Auto {
+        Auto { spec, keep: false, last: None }
+    }
+}
+
+impl std::fmt::Debug for Auto {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let last = self.last.as_ref().map(|s| s.name());
+        f.debug_struct("Auto").field("spec", &self.spec).field("keep", &self.keep).field("last", &last).finish()
+    }
+}
+
+impl Solver for Auto {
+    fn name(&self) -> String {
+        Algo::Auto.name().to_string()
+    }
+
+    fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
+        let p = pick(&Features::of(instance), self.spec.threads());
+        let mut inner = self.spec.search(p.algo, p.threads);
+        inner.keep_handoff(self.keep);
+        let mut report = inner.solve(instance, budget);
+        report.stats.auto =
+            Some(AutoChoice { solver: p.algo.name().to_string(), threads: p.threads, reason: p.reason });
+        self.last = Some(inner);
+        report
+    }
+
+    fn keep_handoff(&mut self, keep: bool) {
+        self.keep = keep;
+        if let Some(last) = &mut self.last {
+            last.keep_handoff(keep);
+        }
+    }
+
+    fn take_handoff(&mut self) -> Option<Handoff> {
+        self.last.as_mut()?.take_handoff()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mapf_core::{Grid, validate};
+    use std::sync::Arc;
+
+    fn features(agents: usize, free_cells: usize) -> Features {
+        Features { agents, free_cells, density: agents as f64 / free_cells as f64 }
+    }
+
+    #[test]
+    fn the_rule_sends_large_sparse_instances_to_pb_and_the_rest_to_dp() {
+        // warehouse-20-40-10-2-2 has 38,756 free cells, random-32-32-20 819
+        assert_eq!(pick(&features(4000, 38_756), 2).algo, Algo::PbEcbs);
+        assert_eq!(pick(&features(1000, 38_756), 2).algo, Algo::PbEcbs);
+        assert_eq!(pick(&features(4000, 38_756), 1).algo, Algo::PbEcbs);
+        assert_eq!(pick(&features(300, 819), 2).algo, Algo::DpEcbs);
+        assert_eq!(pick(&features(300, 819), 1).algo, Algo::Ecbs);
+        // many agents, but dense: the 60x60 corner rearrangement
+        assert_eq!(pick(&features(1000, 3600), 2).algo, Algo::DpEcbs);
+        let p = pick(&features(1000, 3600), 2);
+        assert!(p.reason.contains("density 0.278"), "{}", p.reason);
+        assert_eq!(p.threads, 2);
+    }
+
+    #[test]
+    fn auto_reports_its_pick_and_solves() {
+        let grid = Arc::new(Grid::from_ascii("....\n....\n...."));
+        let inst = Instance::from_coords("3x4", "3x4.map", grid, &[(0, 0), (3, 2)], &[(3, 2), (0, 0)]).unwrap();
+        let spec = SolverSpec { threads: Some(2), ..SolverSpec::default() };
+        let mut solver = spec.build().unwrap();
+        let report = solver.solve(&inst, &Budget::unlimited().with_expansions(1000));
+        let solution = report.outcome.solution().expect("solved");
+        validate::check(&inst, solution).unwrap();
+        let choice = report.stats.auto.expect("auto says what it picked");
+        assert_eq!((choice.solver.as_str(), choice.threads), ("dp-ecbs", 2));
+        assert!(choice.reason.contains("2 agents"), "{}", choice.reason);
+        assert_eq!(report.stats.solver, "dp-ecbs");
+    }
+}

@@ -1,0 +1,481 @@
+//! [`SolverSpec`]: every parameter of a solver configuration, declared once. Its clap
+//! attributes make the `mapf solve` flags, its serde attributes the keys of experiment
+//! files and sweep records, and [`SolverSpec::given`] says which solvers take each one,
+//! so a parameter given to a solver that does not take it is refused in one place.
+
+use crate::auto::Auto;
+use crate::parse;
+use clap::ArgAction;
+use dp_ecbs::{Distribution, DpConfig, DpEcbs};
+use ecbs_serial::{Ecbs, EcbsConfig};
+use lowlevel::{ImproveConfig, Improving};
+use mapf_core::Solver;
+use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::time::Duration;
+
+/// The help heading of the tuning knobs: they change how a solver searches, never what it
+/// guarantees, and `docs/tuning.md` explains each.
+pub const TUNING: &str = "Tuning (see docs/tuning.md)";
+
+/// The solvers.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// Measure the instance and pick the solver, its rule and its threads (docs/auto.md)
+    #[default]
+    Auto,
+    /// Serial ECBS with bypass
+    Ecbs,
+    /// DP-ECBS: threads explore different branches of the search (dense instances)
+    DpEcbs,
+    /// PB-ECBS: parallel bypass and conflict counting (large instances)
+    PbEcbs,
+}
+
+impl Algo {
+    pub const ALL: [Algo; 4] = [Algo::Auto, Algo::Ecbs, Algo::DpEcbs, Algo::PbEcbs];
+
+    /// The name on command lines, in files and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Auto => "auto",
+            Algo::Ecbs => "ecbs",
+            Algo::DpEcbs => "dp-ecbs",
+            Algo::PbEcbs => "pb-ecbs",
+        }
+    }
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One solver configuration. `None` and the serde defaults mean "the solver's own
+/// default"; records keep what was given, so a default that changes shows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// The solver; auto picks one for the instance
+    #[arg(long, value_enum, default_value_t = Algo::Auto)]
+    #[serde(default)]
+    pub algo: Algo,
+
+    /// Suboptimality bound: SOC <= w * LB <= w * OPT (finite, >= 1)
+    #[arg(short = 'w', long = "w", visible_alias = "suboptimality", value_name = "W", default_value = "2",
+          allow_hyphen_values = true, value_parser = parse::w)]
+    #[serde(default = "default_w")]
+    pub w: f64,
+
+    /// Worker threads; more than the cores is fine [default: every core; 1 for ecbs]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
+
+    /// After the search, spend up to SECONDS lowering the SOC (the bound still holds); 0 = off
+    #[arg(long, value_name = "SECONDS", default_value = "0", allow_hyphen_values = true,
+          value_parser = parse::seconds_or_zero)]
+    #[serde(default, rename = "improve_s", skip_serializing_if = "is_zero")]
+    pub improve: f64,
+
+    /// Seed of the randomized parts (DP-ECBS's random rule, the improvement)
+    #[arg(short = 's', long, default_value_t = 0, allow_negative_numbers = true, value_parser = parse_seed)]
+    #[serde(default, skip_serializing_if = "is_zero_u64")]
+    pub seed: u64,
+
+    /// Never adopt a child's path into its parent (bypass); always split
+    #[arg(long = "no-bypass", action = ArgAction::SetFalse, help_heading = TUNING)]
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub bypass: bool,
+
+    /// Expansions one low-level search spends on fewer conflicts (0: no cap) [default: 16384]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::count_or_zero)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ll_cap: Option<u64>,
+
+    /// Low-level order among equal conflicts: 0 by f, K by g + K/(K-1) h [default: 33 with pb-ecbs, else 0]
+    #[arg(long, value_name = "K", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::greed)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ll_greed: Option<u32>,
+
+    /// dp-ecbs: how the threads share the search [default: portfolio]
+    #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distribution: Option<Distribution>,
+
+    /// pb-ecbs: run the parallel bypass on nodes with at least A conflicts [default: 8]
+    #[arg(long, value_name = "A", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<usize>,
+
+    /// pb-ecbs: skip the parallel bypass once it adopts less than this share (0: never) [default: 0.5]
+    #[arg(long, value_name = "Y", help_heading = TUNING, allow_hyphen_values = true, value_parser = parse::share)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_yield: Option<f64>,
+
+    /// pb-ecbs: agents the root plans at once, each batch against those before [default: 32]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_batch: Option<usize>,
+
+    /// pb-ecbs: effort cap of the root's searches (0: --ll-cap's) [default: 0]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::count_or_zero)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_cap: Option<u64>,
+
+    /// pb-ecbs: the order in which the root plans the agents [default: shortest]
+    #[arg(long, value_name = "ORDER", help_heading = TUNING, value_parser = parse::root_order())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_order: Option<RootOrder>,
+
+    /// Threads of --improve [default: --threads]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_threads: Option<usize>,
+}
+
+fn default_w() -> f64 {
+    2.0
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+fn is_zero(t: &f64) -> bool {
+    *t == 0.0
+}
+
+fn is_zero_u64(n: &u64) -> bool {
+    *n == 0
+}
+
+fn parse_seed(s: &str) -> Result<u64, String> {
+    s.trim().parse().map_err(|_| format!("must be a whole number >= 0, not '{s}'"))
+}
+
+impl Default for SolverSpec {
+    /// `auto`, w = 2, everything else the solvers' defaults.
+    fn default() -> SolverSpec {
+        SolverSpec {
+            algo: Algo::Auto,
+            w: default_w(),
+            threads: None,
+            improve: 0.0,
+            seed: 0,
+            bypass: true,
+            ll_cap: None,
+            ll_greed: None,
+            distribution: None,
+            alpha: None,
+            min_yield: None,
+            root_batch: None,
+            root_cap: None,
+            root_order: None,
+            improve_threads: None,
+        }
+    }
+}
+
+/// Why a specification cannot be built. Options are named by their flag, which is also
+/// their key in experiment files with `-` for `_`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    #[error("{option}: this option is for --algo {takes} only (not {algo})")]
+    WrongSolver { option: String, algo: Algo, takes: String },
+    #[error("{option}: {reason}")]
+    BadValue { option: String, reason: String },
+}
+
+const EVERY: &[Algo] = &Algo::ALL;
+const PARALLEL: &[Algo] = &[Algo::Auto, Algo::DpEcbs, Algo::PbEcbs];
+const DP: &[Algo] = &[Algo::DpEcbs];
+const PB: &[Algo] = &[Algo::PbEcbs];
+
+impl SolverSpec {
+    /// Serial ECBS with everything else at its default.
+    pub fn of(algo: Algo) -> SolverSpec {
+        SolverSpec { algo, ..SolverSpec::default() }
+    }
+
+    /// Every option given a value other than its default, as `--flag value`, with the
+    /// solvers that take it. The one list of which option belongs to which solver.
+    pub fn given(&self) -> Vec<(String, &'static [Algo])> {
+        fn opt<T: fmt::Display>(flag: &str, v: Option<T>) -> Option<String> {
+            v.map(|v| format!("--{flag} {v}"))
+        }
+        [
+            (opt("threads", self.threads.filter(|&t| t > 1)), PARALLEL),
+            ((!self.bypass).then(|| "--no-bypass".to_string()), EVERY),
+            (opt("ll-cap", self.ll_cap), EVERY),
+            (opt("ll-greed", self.ll_greed), EVERY),
+            (opt("distribution", self.distribution.map(Distribution::name)), DP),
+            (opt("alpha", self.alpha), PB),
+            (opt("min-yield", self.min_yield), PB),
+            (opt("root-batch", self.root_batch), PB),
+            (opt("root-cap", self.root_cap), PB),
+            (opt("root-order", self.root_order.map(RootOrder::name)), PB),
+        ]
+        .into_iter()
+        .filter_map(|(flag, algos)| flag.map(|f| (f, algos)))
+        .collect()
+    }
+
+    /// Refuses an option given to a solver that does not take it, and values out of
+    /// range (the command line's parsers check them too; files come through serde).
+    pub fn check(&self) -> Result<(), SpecError> {
+        for (option, takes) in self.given() {
+            if !takes.contains(&self.algo) {
+                let takes = takes.iter().map(|a| a.name()).collect::<Vec<_>>().join(" or ");
+                return Err(SpecError::WrongSolver { option, algo: self.algo, takes });
+            }
+        }
+        let bad = |option: &str, reason: &str| {
+            Err(SpecError::BadValue { option: option.to_string(), reason: reason.to_string() })
+        };
+        if parse::check_w(self.w).is_err() {
+            return bad(&format!("--w {}", self.w), "must be a finite number >= 1");
+        }
+        if parse::check_seconds_or_zero(self.improve).is_err() {
+            return bad(&format!("--improve {}", self.improve), "must be a finite number of seconds >= 0");
+        }
+        let zero = |v: Option<usize>| v == Some(0);
+        if zero(self.threads) || zero(self.alpha) || zero(self.root_batch) || zero(self.improve_threads) {
+            return bad("threads, alpha, root-batch, improve-threads", "must be at least 1");
+        }
+        if self.min_yield.is_some_and(|y| !(0.0..=1.0).contains(&y)) {
+            return bad("--min-yield", "must be a number from 0 to 1");
+        }
+        if self.ll_greed.is_some_and(|k| k > parse::MAX_GREED) {
+            return bad("--ll-greed", &format!("must be at most {}", parse::MAX_GREED));
+        }
+        if let Some(n) = self.improve_threads
+            && self.improve == 0.0
+        {
+            return bad(
+                &format!("--improve-threads {n}"),
+                "there is no improvement to run it on (add --improve SECONDS)",
+            );
+        }
+        Ok(())
+    }
+
+    /// The threads the search runs on: as given, else 1 for serial ECBS and every core
+    /// for the others.
+    pub fn threads(&self) -> usize {
+        match (self.algo, self.threads) {
+            (Algo::Ecbs, _) => 1,
+            (_, Some(n)) => n,
+            (_, None) => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        }
+    }
+
+    /// The solver: the search (for `auto`, the one it will pick per instance), with the
+    /// improvement after it when `improve > 0`.
+    pub fn build(&self) -> Result<Box<dyn Solver>, SpecError> {
+        self.check()?;
+        let search: Box<dyn Solver> = match self.algo {
+            Algo::Auto => Box::new(Auto::new(self.clone())),
+            algo => self.search(algo, self.threads()),
+        };
+        if self.improve == 0.0 {
+            return Ok(search);
+        }
+        let config = ImproveConfig {
+            time: Duration::from_secs_f64(self.improve),
+            seed: self.seed,
+            threads: self.improve_threads.unwrap_or(self.threads()),
+            ..ImproveConfig::default()
+        };
+        Ok(Box::new(Improving { inner: search, config }))
+    }
+
+    /// The search `algo` (not `auto`) on `threads` threads with this specification's
+    /// options.
+    pub(crate) fn search(&self, algo: Algo, threads: usize) -> Box<dyn Solver> {
+        let ecbs = EcbsConfig {
+            w: self.w,
+            bypass: self.bypass,
+            ll_effort_cap: match self.ll_cap {
+                None => Some(ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP),
+                Some(cap) => (cap > 0).then_some(cap),
+            },
+            ll_greed: self.ll_greed.unwrap_or(if algo == Algo::PbEcbs { pb_ecbs::DEFAULT_GREED } else { 0 }),
+            ..EcbsConfig::default()
+        };
+        match algo {
+            Algo::Ecbs | Algo::Auto => Box::new(Ecbs::new(ecbs)),
+            Algo::DpEcbs => Box::new(DpEcbs::new(DpConfig {
+                ecbs,
+                threads,
+                distribution: self.distribution.unwrap_or_default(),
+                seed: self.seed,
+            })),
+            Algo::PbEcbs => Box::new(PbEcbs::new(PbConfig {
+                ecbs,
+                threads,
+                alpha: self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA),
+                root_batch: self.root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH),
+                root_effort_cap: self.root_cap.map_or(pb_ecbs::DEFAULT_ROOT_EFFORT_CAP, |c| (c > 0).then_some(c)),
+                min_yield: self.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
+                root_order: self.root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER),
+                ..PbConfig::default()
+            })),
+        }
+    }
+
+    /// `pb-ecbs, 2 threads, w = 2, --alpha 4`: for summaries and tables.
+    pub fn describe(&self) -> String {
+        let threads = match self.algo {
+            Algo::Ecbs => String::new(),
+            _ => {
+                let n = self.threads();
+                format!(", {n} thread{}", if n == 1 { "" } else { "s" })
+            }
+        };
+        let mut s = format!("{}{threads}, w = {}", self.algo, self.w);
+        if self.improve > 0.0 {
+            s.push_str(&format!(", --improve {}", self.improve));
+        }
+        for (flag, _) in self.given().into_iter().filter(|(f, _)| !f.starts_with("--threads")) {
+            s.push_str(", ");
+            s.push_str(&flag);
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    struct Cli {
+        #[command(flatten)]
+        spec: SolverSpec,
+    }
+
+    fn parse(args: &str) -> Result<SolverSpec, clap::Error> {
+        Cli::try_parse_from(std::iter::once("x").chain(args.split_whitespace())).map(|c| c.spec)
+    }
+
+    #[test]
+    fn the_command_line_defaults_are_the_specs() {
+        <Cli as clap::CommandFactory>::command().debug_assert();
+        assert_eq!(parse("").unwrap(), SolverSpec::default());
+        let from_toml: SolverSpec = toml::from_str("").unwrap();
+        assert_eq!(from_toml, SolverSpec::default());
+    }
+
+    #[test]
+    fn every_algo_builds_with_its_name() {
+        for algo in Algo::ALL {
+            let solver = SolverSpec::of(algo).build().unwrap();
+            assert_eq!(solver.name(), algo.name());
+            let clap_name = clap::ValueEnum::to_possible_value(&algo).unwrap();
+            assert_eq!(clap_name.get_name(), algo.name());
+            assert_eq!(serde_json::to_value(algo).unwrap(), serde_json::json!(algo.name()));
+        }
+    }
+
+    #[test]
+    fn an_option_for_another_solver_is_refused_the_same_way_from_flags_and_files() {
+        let cases = [
+            ("--algo ecbs --threads 2", "--threads 2"),
+            ("--algo ecbs --distribution random", "--distribution random"),
+            ("--algo pb-ecbs --distribution leader", "--distribution leader"),
+            ("--algo ecbs --alpha 4", "--alpha 4"),
+            ("--algo dp-ecbs --root-batch 1", "--root-batch 1"),
+            ("--algo auto --root-cap 0", "--root-cap 0"),
+            ("--algo dp-ecbs --min-yield 0.25", "--min-yield 0.25"),
+            ("--algo ecbs --root-order index", "--root-order index"),
+        ];
+        for (args, flag) in cases {
+            let spec = parse(args).unwrap();
+            let Err(e) = spec.build() else { panic!("{args} accepted") };
+            assert!(matches!(e, SpecError::WrongSolver { .. }), "{e}");
+            assert!(e.to_string().starts_with(flag), "{e}");
+            // the same through a file
+            let json = serde_json::to_string(&spec).unwrap();
+            let back: SolverSpec = serde_json::from_str(&json).unwrap();
+            assert_eq!(back, spec);
+            assert_eq!(back.check().unwrap_err(), e);
+        }
+        let all =
+            parse("--algo pb-ecbs --threads 2 --alpha 4 --root-batch 1 --root-cap 0 --min-yield 0 --root-order index")
+                .unwrap();
+        assert_eq!(all.build().unwrap().name(), "pb-ecbs");
+        let dp = parse("--algo dp-ecbs --threads 3 --distribution random --seed 5").unwrap();
+        assert_eq!(dp.build().unwrap().name(), "dp-ecbs");
+        for algo in ["ecbs", "dp-ecbs", "pb-ecbs", "auto"] {
+            let spec = parse(&format!("--algo {algo} --ll-greed 5 --ll-cap 0 --no-bypass")).unwrap();
+            assert!(spec.build().is_ok(), "{algo}");
+        }
+    }
+
+    #[test]
+    fn improve_threads_need_an_improvement() {
+        let e = parse("--algo ecbs --improve-threads 2").unwrap().check().unwrap_err();
+        assert!(e.to_string().contains("--improve-threads 2"), "{e}");
+        // serial ECBS with a parallel improvement is fine
+        assert!(parse("--algo ecbs --improve 1 --improve-threads 2").unwrap().build().is_ok());
+    }
+
+    #[test]
+    fn files_are_range_checked_as_flags_are() {
+        for (text, what) in [
+            ("w = 0.5", "--w"),
+            ("threads = 0\nalgo = \"dp-ecbs\"", "threads"),
+            ("algo = \"pb-ecbs\"\nmin_yield = 2.0", "--min-yield"),
+            ("improve_s = -1.0", "--improve"),
+            ("ll_greed = 70000", "--ll-greed"),
+        ] {
+            let spec: SolverSpec = toml::from_str(text).unwrap();
+            let e = spec.check().unwrap_err();
+            assert!(e.to_string().contains(what), "{text}: {e}");
+        }
+        assert!(toml::from_str::<SolverSpec>("alpah = 3").is_err(), "unknown keys are refused");
+        for bad in ["--w 0.5", "--threads 0", "--threads -1", "--seed -1", "--ll-cap -1", "--min-yield 2"] {
+            assert!(parse(bad).is_err(), "{bad}");
+        }
+        let e = parse("--seed -1").unwrap_err().to_string();
+        assert!(e.contains("must be a whole number >= 0"), "{e}");
+    }
+
+    #[test]
+    fn a_spec_round_trips_through_files_with_only_what_was_given() {
+        let spec = parse("--algo pb-ecbs --threads 2 --root-order index --improve 1.5 --no-bypass").unwrap();
+        let json = serde_json::to_value(&spec).unwrap();
+        assert_eq!(
+            json,
+            serde_json::json!({"algo": "pb-ecbs", "w": 2.0, "threads": 2, "improve_s": 1.5, "bypass": false,
+                               "root_order": "index"})
+        );
+        assert_eq!(serde_json::from_value::<SolverSpec>(json).unwrap(), spec);
+        let toml_text = "algo = \"dp-ecbs\"\nthreads = 2\ndistribution = \"leader\"\n";
+        let from_toml: SolverSpec = toml::from_str(toml_text).unwrap();
+        assert_eq!(from_toml, parse("--algo dp-ecbs --threads 2 --distribution leader").unwrap());
+        assert_eq!(from_toml.describe(), "dp-ecbs, 2 threads, w = 2, --distribution leader");
+    }
+
+    /// Each solver's defaults when an option is left out: PB-ECBS's own low-level order,
+    /// 0 for the others; one thread for ECBS.
+    #[test]
+    fn defaults_per_solver() {
+        assert_eq!(SolverSpec::of(Algo::Ecbs).threads(), 1);
+        assert!(SolverSpec::of(Algo::PbEcbs).threads() >= 1);
+        assert_eq!(SolverSpec { threads: Some(3), ..SolverSpec::of(Algo::DpEcbs) }.threads(), 3);
+        assert_ne!(pb_ecbs::DEFAULT_GREED, 0, "the defaults differ, so a mix-up shows");
+    }
+}
