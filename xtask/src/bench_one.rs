@@ -1,25 +1,19 @@
-//! `xtask bench-one` (hidden): the child process of `bench-ecbs` and `bench-dp`. It loads
-//! one instance (a MovingAI scenario, a seeded random instance, or the generated 60x60
-//! corner rearrangement), solves it with serial ECBS or DP-ECBS, validates the solution
-//! and its bound, and prints one JSON line: the solver's stats, the validation verdict and
-//! the process's peak RSS. Running each instance in its own process measures memory per
-//! instance and keeps one instance's heap from affecting the next.
+//! `xtask bench-one` (hidden): the child process of `sweep run`. It loads one instance (a
+//! MovingAI scenario, a seeded random instance, or the generated 60x60 corner
+//! rearrangement), solves it with the solver a [`SolverSpec`] names, validates the
+//! solution and its bound, and prints one JSON line: the solver's stats, the validation
+//! verdict and the process's peak RSS. Running each instance in its own process measures
+//! memory per instance and keeps one instance's heap from affecting the next.
 
 use anyhow::{Context, Result, bail};
-use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
-use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::{ImproveConfig, Improving, threshold_of};
-use mapf_core::{Budget, Instance, Solver, Stats, generate, movingai, validate};
-use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
+use lowlevel::threshold_of;
+use mapf_core::{Budget, Instance, Stats, generate, movingai, validate};
+use mapf_solvers::SolverSpec;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// The seed of DP-ECBS's random distribution rule in every benchmark run.
-pub const DISTRIBUTION_SEED: u64 = 0;
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["scen", "random_seed", "corner"])))]
@@ -43,331 +37,27 @@ pub struct Args {
     /// How many agents (with `--scen` or `--random-seed`).
     #[arg(long, required_unless_present = "corner", conflicts_with = "corner")]
     agents: Option<usize>,
-    #[command(flatten)]
-    config: ConfigArgs,
-    #[command(flatten)]
-    solver: SolverArgs,
+    /// The solver, as the JSON of a [`SolverSpec`] (what records hold).
+    #[arg(long, value_name = "JSON", value_parser = parse_spec)]
+    spec: SolverSpec,
+    /// Time limit in seconds.
+    #[arg(long, value_name = "SECONDS")]
+    time_limit: f64,
 }
 
-/// The solver settings shared by every algorithm, as given on a command line.
-#[derive(Debug, Clone, clap::Args)]
-pub struct ConfigArgs {
-    /// Time limit per instance, in seconds.
-    #[arg(long, default_value_t = 60.0)]
-    pub time_limit: f64,
-    /// Suboptimality bound.
-    #[arg(long, default_value_t = 2.0)]
-    pub w: f64,
-    /// Turn bypass off.
-    #[arg(long)]
-    pub no_bypass: bool,
-    /// Low-level effort cap in expansions per search (0 = unlimited; default: the
-    /// solver's default).
-    #[arg(long)]
-    pub ll_cap: Option<u64>,
-    /// Seconds of improvement after the search (`lowlevel::Improving`; 0 = none).
-    #[arg(long, default_value_t = 0.0)]
-    pub improve: f64,
+fn parse_spec(s: &str) -> std::result::Result<SolverSpec, String> {
+    let spec: SolverSpec = serde_json::from_str(s).map_err(|e| e.to_string())?;
+    spec.check().map_err(|e| e.to_string())?;
+    Ok(spec)
 }
 
-/// Which algorithm a child runs, as given on its command line.
-#[derive(Debug, Clone, clap::Args)]
-pub struct SolverArgs {
-    #[arg(long, value_enum, default_value_t = AlgoName::Ecbs)]
-    algo: AlgoName,
-    /// DP-ECBS worker threads.
-    #[arg(long, default_value_t = 1)]
-    threads: usize,
-    /// DP-ECBS's rule for where children go (default: the library's and the CLI's).
-    #[arg(long, value_enum, default_value_t = Rule::default())]
-    distribution: Rule,
-    /// PB-ECBS's alpha (default: the solver's).
-    #[arg(long)]
-    alpha: Option<usize>,
-    /// PB-ECBS's low-level effort cap for the root (0: the same as `--ll-cap`; default:
-    /// the solver's).
-    #[arg(long)]
-    root_cap: Option<u64>,
-    /// PB-ECBS's root batch (1: one agent at a time; default: the solver's).
-    #[arg(long)]
-    root_batch: Option<usize>,
-    /// PB-ECBS's root order (default: the solver's, shortest first).
-    #[arg(long, value_parser = parse_root_order)]
-    root_order: Option<RootOrder>,
-    /// PB-ECBS's low-level FOCAL order (`lowlevel::Query::greed`; default: the solver's).
-    #[arg(long)]
-    ll_greed: Option<u32>,
-}
-
-#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum AlgoName {
-    Ecbs,
-    DpEcbs,
-    PbEcbs,
-}
-
-/// DP-ECBS's distribution rule (`dp_ecbs::Distribution` without its seed). Its names
-/// (`random`, `deterministic`, `leader`, `portfolio`) are the same on a child's command line, in
-/// experiment files and in records.
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Rule {
-    /// Each child to a random thread (seed [`DISTRIBUTION_SEED`]).
-    Random,
-    /// One child stays, the other goes to the next thread.
-    Deterministic,
-    /// Thread 0 runs serial ECBS and sends copies of the other children to the helpers.
-    Leader,
-    /// Each thread searches its own tree from a copy of the root, split in its own order
-    /// (the default, as in the library and the CLI).
-    #[default]
-    Portfolio,
-}
-
-impl Rule {
-    pub const ALL: [Rule; 4] = [Rule::Deterministic, Rule::Random, Rule::Leader, Rule::Portfolio];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Rule::Random => "random",
-            Rule::Deterministic => "deterministic",
-            Rule::Leader => "leader",
-            Rule::Portfolio => "portfolio",
-        }
-    }
-
-    /// The rule called `name`, if any.
-    pub fn parse(name: &str) -> Option<Rule> {
-        Rule::ALL.into_iter().find(|r| r.name() == name)
-    }
-}
-
-/// The algorithm of one run.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "name", rename_all = "kebab-case")]
-pub enum Algo {
-    /// Serial ECBS (`ecbs_serial::Ecbs`).
-    Ecbs,
-    /// DP-ECBS (`dp_ecbs::DpEcbs`).
-    DpEcbs { threads: usize, distribution: Rule },
-    /// PB-ECBS (`pb_ecbs::PbEcbs`).
-    PbEcbs {
-        threads: usize,
-        alpha: usize,
-        /// The root's effort cap as given (`None`: the solver's default; 0: the `ll cap`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        root_cap: Option<u64>,
-        /// The root's batch as given (`None`: the solver's default).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        root_batch: Option<usize>,
-        /// The root's order as given (`None`: the solver's default).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        root_order: Option<RootOrder>,
-        /// The low-level FOCAL order as given (`None`: the solver's default).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        ll_greed: Option<u32>,
-    },
-}
-
-impl Algo {
-    /// The arguments that select this algorithm in a child.
-    fn to_args(self) -> Vec<String> {
-        match self {
-            Algo::Ecbs => vec!["--algo".into(), "ecbs".into()],
-            Algo::DpEcbs { threads, distribution } => {
-                ["--algo", "dp-ecbs", "--threads", &threads.to_string(), "--distribution", distribution.name()]
-                    .map(String::from)
-                    .into()
-            }
-            Algo::PbEcbs { threads, alpha, root_cap, root_batch, root_order, ll_greed } => {
-                let mut v: Vec<String> =
-                    ["--algo", "pb-ecbs", "--threads", &threads.to_string(), "--alpha", &alpha.to_string()]
-                        .map(String::from)
-                        .into();
-                if let Some(c) = root_cap {
-                    v.extend(["--root-cap".to_string(), c.to_string()]);
-                }
-                if let Some(b) = root_batch {
-                    v.extend(["--root-batch".to_string(), b.to_string()]);
-                }
-                if let Some(o) = root_order {
-                    v.extend(["--root-order".to_string(), o.name().to_string()]);
-                }
-                if let Some(g) = ll_greed {
-                    v.extend(["--ll-greed".to_string(), g.to_string()]);
-                }
-                v
-            }
-        }
-    }
-}
-
-/// `--root-order`: a [`RootOrder`] by name.
-fn parse_root_order(s: &str) -> std::result::Result<RootOrder, String> {
-    RootOrder::parse(s).ok_or_else(|| {
-        let names: Vec<&str> = RootOrder::ALL.iter().map(|r| r.name()).collect();
-        format!("{s:?} is not one of {}", names.join(", "))
-    })
-}
-
-impl SolverArgs {
-    fn resolve(&self) -> Result<Algo> {
-        match self.algo {
-            _ if (self.alpha.is_some()
-                || self.root_cap.is_some()
-                || self.root_batch.is_some()
-                || self.root_order.is_some()
-                || self.ll_greed.is_some())
-                && self.algo != AlgoName::PbEcbs =>
-            {
-                bail!("--alpha, --root-cap, --root-batch, --root-order and --ll-greed are for --algo pb-ecbs")
-            }
-            _ if self.root_batch == Some(0) => bail!("--root-batch must be at least 1"),
-            AlgoName::Ecbs if self.threads != 1 => bail!("--threads is for --algo dp-ecbs; serial ECBS has one"),
-            AlgoName::Ecbs => Ok(Algo::Ecbs),
-            AlgoName::DpEcbs if self.threads == 0 => bail!("--threads must be at least 1"),
-            AlgoName::DpEcbs => Ok(Algo::DpEcbs { threads: self.threads, distribution: self.distribution }),
-            AlgoName::PbEcbs if self.threads == 0 => bail!("--threads must be at least 1"),
-            AlgoName::PbEcbs => {
-                let alpha = self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
-                Ok(Algo::PbEcbs {
-                    threads: self.threads,
-                    alpha,
-                    root_cap: self.root_cap,
-                    root_batch: self.root_batch,
-                    root_order: self.root_order,
-                    ll_greed: self.ll_greed,
-                })
-            }
-        }
-    }
-}
-
-/// The solver settings of one run, resolved.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RunConfig {
-    pub algo: Algo,
-    pub w: f64,
-    pub bypass: bool,
-    /// `None`: unlimited.
-    pub ll_effort_cap: Option<u64>,
-    pub time_limit_s: f64,
-    /// Seconds of improvement after the search (0: none).
-    #[serde(default)]
-    pub improve_s: f64,
-}
-
-impl ConfigArgs {
-    /// The settings, for serial ECBS (set [`RunConfig::algo`] for another algorithm).
-    pub fn resolve(&self) -> Result<RunConfig> {
-        if !(self.w >= 1.0 && self.w.is_finite()) {
-            bail!("--w must be a finite number >= 1, not {}", self.w);
-        }
-        if !(self.time_limit > 0.0 && self.time_limit.is_finite()) {
-            bail!("--time-limit must be a positive number of seconds, not {}", self.time_limit);
-        }
-        if !(self.improve >= 0.0 && self.improve.is_finite()) {
-            bail!("--improve must be a finite number of seconds >= 0, not {}", self.improve);
-        }
-        let ll_effort_cap = match self.ll_cap {
-            None => Some(DEFAULT_LL_EFFORT_CAP),
-            Some(0) => None,
-            Some(n) => Some(n),
-        };
-        Ok(RunConfig {
-            algo: Algo::Ecbs,
-            w: self.w,
-            bypass: !self.no_bypass,
-            ll_effort_cap,
-            time_limit_s: self.time_limit,
-            improve_s: self.improve,
-        })
-    }
-}
-
-impl RunConfig {
-    /// The command-line arguments that make a child use this configuration.
-    pub fn to_args(self) -> Vec<String> {
-        let mut v = vec![
-            "--time-limit".to_string(),
-            self.time_limit_s.to_string(),
-            "--w".to_string(),
-            self.w.to_string(),
-            "--ll-cap".to_string(),
-            self.ll_effort_cap.unwrap_or(0).to_string(),
-        ];
-        if !self.bypass {
-            v.push("--no-bypass".to_string());
-        }
-        if self.improve_s > 0.0 {
-            v.extend(["--improve".to_string(), self.improve_s.to_string()]);
-        }
-        v.extend(self.algo.to_args());
-        v
-    }
-
-    fn ecbs(&self) -> EcbsConfig {
-        EcbsConfig { w: self.w, bypass: self.bypass, ll_effort_cap: self.ll_effort_cap, ..EcbsConfig::default() }
-    }
-
-    /// The solver this configuration names, with the improvement after it if any.
-    fn solver(&self) -> Box<dyn Solver> {
-        let search = self.search();
-        if self.improve_s <= 0.0 {
-            return search;
-        }
-        // As in `mapf solve`: the improvement runs on the search's threads.
-        let threads = match self.algo {
-            Algo::Ecbs => 1,
-            Algo::DpEcbs { threads, .. } | Algo::PbEcbs { threads, .. } => threads,
-        };
-        let config =
-            ImproveConfig { time: Duration::from_secs_f64(self.improve_s), threads, ..ImproveConfig::default() };
-        Box::new(Improving { inner: search, config })
-    }
-
-    /// The search this configuration names.
-    fn search(&self) -> Box<dyn Solver> {
-        match self.algo {
-            Algo::Ecbs => Box::new(Ecbs::new(self.ecbs())),
-            Algo::DpEcbs { threads, distribution } => {
-                let distribution = match distribution {
-                    Rule::Random => Distribution::Random { seed: DISTRIBUTION_SEED },
-                    Rule::Deterministic => Distribution::Deterministic,
-                    Rule::Leader => Distribution::Leader,
-                    Rule::Portfolio => Distribution::Portfolio,
-                };
-                Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
-            }
-            Algo::PbEcbs { threads, alpha, root_cap, root_batch, root_order, ll_greed } => {
-                let root_effort_cap = match root_cap {
-                    None => pb_ecbs::DEFAULT_ROOT_EFFORT_CAP,
-                    Some(0) => None,
-                    Some(c) => Some(c),
-                };
-                let root_batch = root_batch.unwrap_or(pb_ecbs::DEFAULT_ROOT_BATCH);
-                // PB-ECBS's own low-level order unless given, as `mapf solve --algo pb-ecbs` has it
-                let ecbs = EcbsConfig { ll_greed: ll_greed.unwrap_or(pb_ecbs::DEFAULT_GREED), ..self.ecbs() };
-                let root_order = root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER);
-                let config =
-                    PbConfig { ecbs, threads, alpha, root_effort_cap, root_batch, root_order, ..PbConfig::default() };
-                Box::new(PbEcbs::new(config))
-            }
-        }
-    }
-
-    /// `w = 2, bypass on, ll cap 16384, limit 60 s`.
-    pub fn describe(&self) -> String {
-        let cap = self.ll_effort_cap.map_or("unlimited".to_string(), |c| c.to_string());
-        let improve =
-            if self.improve_s > 0.0 { format!(", {} s of improvement", self.improve_s) } else { String::new() };
-        format!(
-            "w = {}, bypass {}, ll effort cap {cap}, time limit {} s{improve}",
-            self.w,
-            if self.bypass { "on" } else { "off" },
-            self.time_limit_s
-        )
-    }
+/// A child's arguments that pick its solver and time limit.
+pub fn spec_args(spec: &SolverSpec, time_limit_s: f64) -> Vec<String> {
+    let json = match serde_json::to_string(spec) {
+        Ok(j) => j,
+        Err(e) => unreachable!("a specification serializes: {e}"),
+    };
+    vec!["--spec".into(), json, "--time-limit".into(), time_limit_s.to_string()]
 }
 
 /// Whether the returned plan passed the validator and its bound.
@@ -393,31 +83,21 @@ pub struct ChildReport {
     pub peak_rss_kb: Option<u64>,
 }
 
-impl Args {
-    pub fn config(&self) -> Result<RunConfig> {
-        Ok(RunConfig { algo: self.solver.resolve()?, ..self.config.resolve()? })
-    }
-
-    /// The number of agents: `--agents`, or K of `--corner K`.
-    #[cfg(test)]
-    pub fn agents(&self) -> Option<usize> {
-        self.agents.or(self.corner)
-    }
-}
-
 pub fn run(args: Args) -> Result<()> {
-    let config = args.config()?;
+    if !(args.time_limit > 0.0 && args.time_limit.is_finite()) {
+        bail!("--time-limit must be a positive number of seconds, not {}", args.time_limit);
+    }
     let t = Instant::now();
     let instance = load(&args)?;
     let load_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut solver = config.solver();
-    let budget = Budget::unlimited().with_time_limit(Duration::from_secs_f64(config.time_limit_s));
+    let mut solver = args.spec.build()?;
+    let budget = Budget::unlimited().with_time_limit(Duration::from_secs_f64(args.time_limit));
     let report = solver.solve(&instance, &budget);
     let validation = match report.outcome.solution() {
         None => Validation::NotSolved,
         Some(solution) => match validate::check(&instance, solution) {
             Err(e) => Validation::Invalid { message: e.to_string() },
-            Ok(()) => check_bound(&report.stats, config.w),
+            Ok(()) => check_bound(&report.stats, args.spec.w),
         },
     };
     let out = ChildReport {
@@ -581,108 +261,19 @@ mod tests {
     }
 
     #[test]
-    fn config_resolves_the_cap_and_round_trips_through_args() {
-        let base = ConfigArgs { time_limit: 60.0, w: 2.0, no_bypass: false, ll_cap: None, improve: 0.0 };
-        let c = base.resolve().unwrap();
-        assert_eq!(
-            c,
-            RunConfig {
-                algo: Algo::Ecbs,
-                w: 2.0,
-                bypass: true,
-                ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP),
-                time_limit_s: 60.0,
-                improve_s: 0.0
-            }
-        );
-        let improved = ConfigArgs { improve: 1.5, ..base.clone() }.resolve().unwrap();
-        assert_eq!(improved.to_args()[6..9], ["--improve", "1.5", "--algo"]);
-        assert!(ConfigArgs { improve: -1.0, ..base.clone() }.resolve().is_err());
-        assert!(ConfigArgs { improve: f64::NAN, ..base.clone() }.resolve().is_err());
-        let unlimited = ConfigArgs { ll_cap: Some(0), no_bypass: true, ..base.clone() }.resolve().unwrap();
-        assert_eq!((unlimited.ll_effort_cap, unlimited.bypass), (None, false));
-        assert_eq!(
-            unlimited.to_args(),
-            ["--time-limit", "60", "--w", "2", "--ll-cap", "0", "--no-bypass", "--algo", "ecbs"]
-        );
-        let dp = RunConfig { algo: Algo::DpEcbs { threads: 2, distribution: Rule::Deterministic }, ..c };
-        assert_eq!(dp.to_args()[6..], ["--algo", "dp-ecbs", "--threads", "2", "--distribution", "deterministic"]);
-        assert!(ConfigArgs { w: 0.5, ..base.clone() }.resolve().is_err());
-        assert!(ConfigArgs { time_limit: 0.0, ..base }.resolve().is_err());
-    }
-
-    #[test]
-    fn rule_names_are_the_command_lines() {
-        for r in Rule::ALL {
-            assert_eq!(Rule::parse(r.name()), Some(r));
-            let clap_name = clap::ValueEnum::to_possible_value(&r).expect("a visible value");
-            assert_eq!(clap_name.get_name(), r.name());
-            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
-        }
-        assert_eq!(Rule::parse("sideways"), None);
-    }
-
-    #[test]
-    fn default_rule_is_the_libraries() {
+    fn a_child_gets_the_spec_back() {
         #[derive(clap::Parser)]
         struct Wrap {
             #[command(flatten)]
-            solver: SolverArgs,
+            one: Args,
         }
-        let w = <Wrap as clap::Parser>::try_parse_from(["x", "--algo", "dp-ecbs", "--threads", "2"]).unwrap();
-        let Algo::DpEcbs { distribution, .. } = w.solver.resolve().unwrap() else { panic!("not dp-ecbs") };
-        assert_eq!(distribution, Rule::Portfolio);
-        assert_eq!(dp_ecbs::DpConfig::default().distribution, dp_ecbs::Distribution::Portfolio);
-    }
-
-    #[test]
-    fn solver_choice_is_checked() {
-        let args = |algo, threads| SolverArgs {
-            algo,
-            threads,
-            distribution: Rule::Random,
-            alpha: None,
-            root_cap: None,
-            root_batch: None,
-            root_order: None,
-            ll_greed: None,
-        };
-        assert_eq!(args(AlgoName::Ecbs, 1).resolve().unwrap(), Algo::Ecbs);
-        let serial_root = SolverArgs { root_batch: Some(1), ..args(AlgoName::PbEcbs, 2) };
-        assert_eq!(
-            serial_root.resolve().unwrap(),
-            Algo::PbEcbs {
-                threads: 2,
-                alpha: pb_ecbs::DEFAULT_ALPHA,
-                root_cap: None,
-                root_batch: Some(1),
-                root_order: None,
-                ll_greed: None
-            }
-        );
-        for other in [
-            SolverArgs { root_order: Some(RootOrder::Index), ..args(AlgoName::DpEcbs, 2) },
-            SolverArgs { ll_greed: Some(0), ..args(AlgoName::Ecbs, 1) },
-        ] {
-            assert!(other.resolve().is_err(), "{other:?}");
-        }
-        for r in RootOrder::ALL {
-            assert_eq!(parse_root_order(r.name()), Ok(r));
-            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
-        }
-        assert!(parse_root_order("random").unwrap_err().contains("index, shortest"));
-        assert!(SolverArgs { root_batch: Some(0), ..args(AlgoName::PbEcbs, 2) }.resolve().is_err());
-        assert!(SolverArgs { root_batch: Some(1), ..args(AlgoName::Ecbs, 1) }.resolve().is_err());
-        assert!(args(AlgoName::Ecbs, 2).resolve().is_err());
-        assert!(args(AlgoName::DpEcbs, 0).resolve().is_err());
-        let dp = args(AlgoName::DpEcbs, 2).resolve().unwrap();
-        assert_eq!(dp, Algo::DpEcbs { threads: 2, distribution: Rule::Random });
-        let json = serde_json::to_value(dp).unwrap();
-        assert_eq!(json, serde_json::json!({"name": "dp-ecbs", "threads": 2, "distribution": "random"}));
-        let ecbs =
-            ConfigArgs { time_limit: 1.0, w: 2.0, no_bypass: false, ll_cap: None, improve: 0.0 }.resolve().unwrap();
-        assert_eq!(ecbs.solver().name(), "ecbs");
-        assert_eq!(RunConfig { algo: dp, ..ecbs }.solver().name(), "dp-ecbs");
+        let spec: SolverSpec = serde_json::from_str(r#"{"algo": "pb-ecbs", "threads": 2, "root_batch": 1}"#).unwrap();
+        let mut argv: Vec<String> = ["x", "--corner", "100", "--seed", "1"].map(String::from).into();
+        argv.extend(spec_args(&spec, 2.5));
+        let w = <Wrap as clap::Parser>::try_parse_from(argv).unwrap();
+        assert_eq!((w.one.spec, w.one.time_limit), (spec, 2.5));
+        let bad = ["x", "--corner", "100", "--seed", "1", "--time-limit", "1", "--spec", r#"{"algo": "ecbs", "alpha": 3}"#];
+        assert!(<Wrap as clap::Parser>::try_parse_from(bad).is_err());
     }
 
     #[test]

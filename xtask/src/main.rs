@@ -1,12 +1,9 @@
-//! `cargo xtask`: benchmarks and experiment sweeps over the MovingAI data (style.md:
-//! experiment sweeps belong here, micro-benchmarks in `benches/`). One module a
-//! subcommand; this file only parses the command line and finds the repository.
+//! `cargo xtask`: the one benchmark harness, experiment sweeps over MovingAI data
+//! (micro-benchmarks live in the crates' `benches/`). One module a subcommand; this file
+//! only parses the command line and finds the repository.
 
-mod bench_dp;
-mod bench_ecbs;
 mod bench_one;
-mod reference;
-mod runner;
+mod child;
 mod sweep;
 
 use anyhow::{Context, Result, bail};
@@ -14,7 +11,7 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask", about = "Benchmarks and experiment sweeps for the MAPF solvers")]
+#[command(name = "cargo xtask", about = "Experiment sweeps and benchmarks for the MAPF solvers")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -22,15 +19,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Solve a named set of instances with serial ECBS, one child process each, and print
-    /// a table beside EECBS's reference figures.
-    BenchEcbs(bench_ecbs::Args),
-    /// Serial ECBS against DP-ECBS at 1 and 2 threads on the dense instances
-    /// (random-32-32-20, the 60x60 corner rearrangement): success rate, time, SOC / LB and
-    /// high-level expansions per second per point, and the issue 3 targets.
-    BenchDp(bench_dp::Args),
-    /// Solve one instance and print one JSON line (run by `bench-ecbs` and `bench-dp` in
-    /// a child).
+    /// Solve one instance and print one JSON line (the child of `sweep run`).
     #[command(hide = true)]
     BenchOne(bench_one::Args),
     /// The paper's experiments from data files: `sweep run NAME`, `merge`, `report`,
@@ -40,8 +29,6 @@ enum Command {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
-        Command::BenchEcbs(args) => bench_ecbs::run(args),
-        Command::BenchDp(args) => bench_dp::run(args),
         Command::BenchOne(args) => bench_one::run(args),
         Command::Sweep(args) => sweep::run(args),
     }
@@ -80,32 +67,9 @@ mod tests {
     }
 
     #[test]
-    fn a_child_command_line_parses_back_to_the_same_config() {
-        let base = bench_one::RunConfig {
-            algo: bench_one::Algo::Ecbs,
-            w: 1.5,
-            bypass: false,
-            ll_effort_cap: None,
-            time_limit_s: 2.5,
-            improve_s: 0.75,
-        };
-        let mut entries = bench_ecbs::sets::entries(bench_ecbs::sets::Set::Large);
-        entries.extend(bench_dp::points::select(&[], 2).unwrap().into_iter().flat_map(|(_, e)| e));
-        for entry in entries {
-            for solver in bench_dp::SOLVERS {
-                let config = bench_one::RunConfig { algo: solver.algo, ..base };
-                let args = bench_ecbs::child::child_args(&entry, Path::new("/b"), &config);
-                let cli = Cli::try_parse_from(std::iter::once("xtask".to_string()).chain(args)).unwrap();
-                let Command::BenchOne(one) = cli.command else { panic!("not bench-one") };
-                assert_eq!(one.config().unwrap(), config);
-                assert_eq!(one.agents(), Some(entry.agents));
-            }
-        }
-    }
-
-    #[test]
     fn a_child_takes_exactly_one_source() {
-        let parse = |args: &str| Cli::try_parse_from(format!("xtask bench-one {args}").split_whitespace());
+        let spec = r#"--time-limit 1 --spec {"algo":"ecbs"}"#;
+        let parse = |args: &str| Cli::try_parse_from(format!("xtask bench-one {args} {spec}").split_whitespace());
         assert!(parse("--corner 100 --seed 1").is_ok());
         assert!(parse("--corner 100").is_err());
         assert!(parse("--seed 1 --map m --scen s --agents 3").is_err());

@@ -336,14 +336,18 @@ impl SolverSpec {
 
     /// `pb-ecbs, 2 threads, w = 2, --alpha 4`: for summaries and tables.
     pub fn describe(&self) -> String {
-        let threads = match self.algo {
-            Algo::Ecbs => String::new(),
+        match self.algo {
+            Algo::Ecbs => format!("{}, {}", self.algo, self.options()),
             _ => {
                 let n = self.threads();
-                format!(", {n} thread{}", if n == 1 { "" } else { "s" })
+                format!("{}, {n} thread{}, {}", self.algo, if n == 1 { "" } else { "s" }, self.options())
             }
-        };
-        let mut s = format!("{}{threads}, w = {}", self.algo, self.w);
+        }
+    }
+
+    /// [`SolverSpec::describe`] without the solver and its threads: `w = 2, --alpha 4`.
+    pub fn options(&self) -> String {
+        let mut s = format!("w = {}", self.w);
         if self.improve > 0.0 {
             s.push_str(&format!(", --improve {}", self.improve));
         }

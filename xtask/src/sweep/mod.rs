@@ -176,7 +176,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         exe: std::env::current_exe().context("cannot find the xtask executable to run children")?,
         bench_dir,
         out_dir: out.clone(),
-        machine: crate::runner::Environment::probe(&crate::repo_root()),
+        machine: crate::child::Environment::probe(&crate::repo_root()),
     };
     let summary = run::run(&experiment, &tasks, shard, &ctx)?;
     eprintln!("{} runs done, {} skipped (already recorded)", summary.ran, summary.skipped);

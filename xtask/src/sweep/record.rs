@@ -2,6 +2,7 @@
 //! with the facts that make it comparable later (revision, threads, cores). The report
 //! reads nothing else, so a results file is the whole experiment's record.
 
+use crate::sweep::spec::Run;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::io::BufRead;
@@ -58,47 +59,6 @@ impl RunStatus {
     }
 }
 
-/// The solver parameters of a run, as the experiment file gave them (resolved to
-/// their defaults), so that a record stands on its own.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Params {
-    /// `ecbs`, `dp-ecbs`, `pb-ecbs` or `external`.
-    pub algo: String,
-    pub w: f64,
-    pub bypass: bool,
-    /// Worker threads (1 for serial ECBS).
-    pub threads: usize,
-    /// DP-ECBS's distribution rule: `portfolio`, `deterministic`, `random` or `leader`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distribution: Option<String>,
-    /// PB-ECBS's alpha.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<usize>,
-    /// PB-ECBS's root effort cap when the experiment gives one (0: the low-level cap).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub root_cap: Option<u64>,
-    /// PB-ECBS's root batch when the experiment gives one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub root_batch: Option<usize>,
-    /// PB-ECBS's root order (records before 2026-12-16's fourth session have none: their
-    /// runs planned the root in index order).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub root_order: Option<String>,
-    /// PB-ECBS's low-level FOCAL order (records before 2026-12-16's fourth session have
-    /// none: their runs used 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ll_greed: Option<u32>,
-    /// The low-level effort cap (`None`: unlimited or not applicable).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ll_cap: Option<u64>,
-    /// Seconds of improvement after the search, when the experiment gives some.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub improve_s: Option<f64>,
-    /// The command template of an external solver.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub command: Option<String>,
-}
-
 /// One run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Record {
@@ -117,7 +77,8 @@ pub struct Record {
     pub agents: usize,
     /// The solver's name in the experiment file (one line per solver in the plots).
     pub solver: String,
-    pub params: Params,
+    /// How the solver ran: its specification as the experiment file gave it.
+    pub params: Run,
     pub time_limit_s: f64,
     pub status: RunStatus,
     /// What went wrong, for every status but `solved`, when known.

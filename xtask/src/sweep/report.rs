@@ -7,7 +7,8 @@
 //! latest record counts.
 
 use crate::sweep::plot::{self, Chart, Series, Ticks};
-use crate::sweep::record::{Params, Record, RunStatus, latest_per_task};
+use crate::sweep::record::{Record, RunStatus, latest_per_task};
+use crate::sweep::spec::Run;
 use crate::sweep::spec::Experiment;
 use anyhow::{Context, Result};
 use std::collections::HashMap;
@@ -69,7 +70,7 @@ struct Aggregate<'a> {
     /// The experiment's solvers in file order, then any others the records name.
     solvers: Vec<String>,
     /// Each solver's parameters: from its records, or else from the experiment.
-    params: Vec<Option<Params>>,
+    params: Vec<Option<Run>>,
     /// Ordered by family, then agent count (ascending), then solver.
     points: Vec<Point>,
 }
@@ -110,7 +111,7 @@ fn aggregate<'a>(experiment: &Experiment, records: &'a [Record]) -> Aggregate<'a
                 .iter()
                 .find(|r| &r.solver == name)
                 .map(|r| r.params.clone())
-                .or_else(|| experiment.solvers.iter().find(|s| &s.name == name).map(|s| s.params()))
+                .or_else(|| experiment.solvers.iter().find(|s| &s.name == name).map(|s| s.run.clone()))
         })
         .collect();
 
@@ -192,14 +193,14 @@ struct ThreadLine {
 /// thread count; a group with at least two thread counts is a line, its y the success
 /// rate over all the family's runs of that solver.
 fn thread_lines(agg: &Aggregate, family: &str) -> Vec<ThreadLine> {
-    let mut groups: Vec<(Params, Vec<ThreadPoint>)> = Vec::new();
+    let mut groups: Vec<(Run, Vec<ThreadPoint>)> = Vec::new();
     for s in agg.solvers_in(family) {
         let Some(params) = &agg.params[s] else { continue };
         let (runs, solved) = agg
             .family_points(family)
             .filter(|p| p.solver == agg.solvers[s])
             .fold((0, 0), |(r, k), p| (r + p.runs, k + p.solved));
-        let key = Params { threads: 0, ..params.clone() };
+        let key = params.without_threads();
         let at = match groups.iter().position(|(k, _)| *k == key) {
             Some(i) => i,
             None => {
@@ -208,46 +209,22 @@ fn thread_lines(agg: &Aggregate, family: &str) -> Vec<ThreadLine> {
             }
         };
         let points = &mut groups[at].1;
-        match points.iter_mut().find(|(t, _, _)| *t == params.threads) {
+        let threads = params.threads();
+        match points.iter_mut().find(|(t, _, _)| *t == threads) {
             Some(p) => {
                 p.1 += runs;
                 p.2 += solved;
             }
-            None => points.push((params.threads, runs, solved)),
+            None => points.push((threads, runs, solved)),
         }
     }
-    let varies = |f: &dyn Fn(&Params) -> String| {
-        groups.iter().skip(1).any(|(k, _)| groups.first().is_some_and(|(first, _)| f(k) != f(first)))
-    };
-    let show_w = varies(&|p| format!("{}", p.w));
-    let show_bypass = varies(&|p| format!("{}", p.bypass));
-    let show_cap = varies(&|p| format!("{:?}", p.ll_cap));
-    let show_command = varies(&|p| format!("{:?}", p.command));
     let mut lines = Vec::new();
-    for (i, (key, mut points)) in groups.iter().cloned().enumerate() {
+    for (key, mut points) in groups.iter().cloned() {
         if points.len() < 2 {
             continue;
         }
         points.sort_unstable();
-        let mut label = key.algo.clone();
-        if let Some(d) = &key.distribution {
-            let _ = write!(label, " {d}");
-        }
-        if let Some(a) = key.alpha {
-            let _ = write!(label, " alpha={a}");
-        }
-        if show_w {
-            let _ = write!(label, " w={}", key.w);
-        }
-        if show_bypass {
-            label.push_str(if key.bypass { " bypass" } else { " no-bypass" });
-        }
-        if show_cap {
-            let _ = write!(label, " cap={}", key.ll_cap.map_or("none".to_string(), |c| c.to_string()));
-        }
-        if show_command {
-            let _ = write!(label, " #{}", i + 1);
-        }
+        let label = key.describe_without_threads();
         lines.push(ThreadLine { label, points });
     }
     lines
@@ -442,7 +419,7 @@ fn expansions_table(agg: &Aggregate) -> String {
     for (name, params) in agg.solvers.iter().zip(&agg.params) {
         match params {
             Some(p) => {
-                let _ = write!(out, " {} ({} thr) |", cell(name), p.threads);
+                let _ = write!(out, " {} ({} thr) |", cell(name), p.threads());
             }
             None => {
                 let _ = write!(out, " {} |", cell(name));
@@ -651,7 +628,7 @@ threads = 2
     /// A record of `solver` on instance `seed` of `room` with `agents` agents.
     fn record(solver: &str, agents: usize, seed: u64, status: RunStatus, runtime_s: f64) -> Record {
         let threads = if solver == "dp-t2" { 2 } else { 1 };
-        let algo = if solver == "ecbs" { "ecbs" } else { "dp-ecbs" };
+        let algo = if solver == "ecbs" { mapf_solvers::Algo::Ecbs } else { mapf_solvers::Algo::DpEcbs };
         let solved = status.is_solved();
         Record {
             task: format!("{solver}|room-32-32-4-seed{seed}:{agents}"),
@@ -662,14 +639,12 @@ threads = 2
             instance: format!("room-32-32-4-seed{seed}"),
             agents,
             solver: solver.into(),
-            params: Params {
-                algo: algo.into(),
-                w: 2.0,
-                bypass: true,
-                threads,
-                distribution: (algo == "dp-ecbs").then(|| "random".to_string()),
-                ..Params::default()
-            },
+            params: Run::Ours(mapf_solvers::SolverSpec {
+                algo,
+                threads: (algo == mapf_solvers::Algo::DpEcbs).then_some(threads),
+                distribution: (algo == mapf_solvers::Algo::DpEcbs).then_some(dp_ecbs::Distribution::Random),
+                ..mapf_solvers::SolverSpec::default()
+            }),
             time_limit_s: 10.0,
             status,
             problem: (!solved).then(|| format!("{} on purpose", status.name())),
@@ -812,7 +787,7 @@ threads = 2
         let agg = aggregate(&e, &records);
         let lines = thread_lines(&agg, "room");
         assert_eq!(lines.len(), 1, "{lines:?}");
-        assert_eq!(lines[0].label, "dp-ecbs random");
+        assert_eq!(lines[0].label, "dp-ecbs, w = 2, --distribution random");
         assert_eq!(lines[0].points, [(1, 2, 1), (2, 2, 2)]);
     }
 
@@ -849,7 +824,7 @@ threads = 2
                     assert!(text.contains(solver), "{stem}.svg does not name {solver}");
                 }
             } else {
-                assert!(text.contains("dp-ecbs random"), "the thread plot has no dp-ecbs line");
+                assert!(text.contains("dp-ecbs, w = 2"), "the thread plot has no dp-ecbs line");
             }
             assert!(text.contains("unit: room"), "{stem}.svg has no title");
         }

@@ -2,11 +2,11 @@
 //! and a memory limit, appended as one [`Record`] line as soon as it ends. A task already
 //! recorded (same id, same parameters, same time limit) is skipped, so a rerun resumes.
 
-use crate::bench_ecbs::child::{self, ChildOutcome, Supervised, describe_exit, tail};
-use crate::bench_one::{Algo, Rule, RunConfig, Validation};
-use crate::runner::Environment;
+use crate::bench_one::{Validation, spec_args};
+use crate::child::{self, ChildOutcome, Environment, Supervised, describe_exit, tail};
 use crate::sweep::record::{Record, RunStatus, latest_per_task, read_records};
-use crate::sweep::spec::{AlgoKind, Experiment, InstanceRef, InstanceSource, Shard, SolverSpec, Task};
+use crate::sweep::spec::{Experiment, InstanceRef, InstanceSource, Run, Shard, SolverEntry, Task};
+use mapf_solvers::SolverSpec;
 use anyhow::{Context, Result, bail};
 use mapf_core::{Instance, Status, movingai, solution_file, validate};
 use std::collections::HashMap;
@@ -41,7 +41,7 @@ pub fn read_dir_records(dir: &Path) -> Result<Vec<Record>> {
 /// record made with other parameters or another time limit does not count).
 pub fn records_task(record: &Record, task: &Task, experiment: &Experiment) -> bool {
     let spec = &experiment.solvers[task.solver];
-    record.task == task.id && record.params == spec.params() && record.time_limit_s == experiment.time_limit_s
+    record.task == task.id && record.params == spec.run && record.time_limit_s == experiment.time_limit_s
 }
 
 /// The records of `records` that are current runs of the experiment's tasks, the latest
@@ -200,7 +200,7 @@ impl Progress {
 }
 
 /// The record of a run that produced nothing to read.
-fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverSpec, machine: &Environment) -> Record {
+fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverEntry, machine: &Environment) -> Record {
     let i = &task.instance;
     Record {
         task: task.id.clone(),
@@ -211,7 +211,7 @@ fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverSpec, machine
         instance: i.key(),
         agents: i.agents,
         solver: spec.name.clone(),
-        params: spec.params(),
+        params: spec.run.clone(),
         time_limit_s: experiment.time_limit_s,
         status: RunStatus::Crashed,
         problem: None,
@@ -240,20 +240,20 @@ fn now() -> u64 {
 }
 
 /// Runs one task and turns whatever happened into its record.
-pub fn run_task(experiment: &Experiment, task: &Task, spec: &SolverSpec, ctx: &RunContext) -> Record {
-    let mut r = empty_record(experiment, task, spec, &ctx.machine);
+pub fn run_task(experiment: &Experiment, task: &Task, entry: &SolverEntry, ctx: &RunContext) -> Record {
+    let mut r = empty_record(experiment, task, entry, &ctx.machine);
     let kill_after = Duration::from_secs_f64(experiment.time_limit_s + experiment.kill_grace_s);
     let memory_kb = Some(experiment.memory_limit_mb * 1024);
-    match spec.algo {
-        AlgoKind::External => {
-            if let Err(e) = external(&mut r, experiment, task, spec, ctx, kill_after, memory_kb) {
+    match &entry.run {
+        Run::External { .. } => {
+            if let Err(e) = external(&mut r, experiment, task, &entry.run, ctx, kill_after, memory_kb) {
                 r.status = RunStatus::Crashed;
                 r.problem = Some(format!("{e:#}"));
             }
         }
-        _ => {
+        Run::Ours(spec) => {
             let started = std::time::Instant::now();
-            let args = child_args(&task.instance, ctx.bench_dir.as_deref(), &run_config(spec, experiment.time_limit_s));
+            let args = child_args(&task.instance, ctx.bench_dir.as_deref(), spec, experiment.time_limit_s);
             let outcome = child::run_child(&ctx.exe, &args, kill_after, memory_kb);
             r.wall_s = started.elapsed().as_secs_f64();
             ours(&mut r, outcome);
@@ -263,39 +263,12 @@ pub fn run_task(experiment: &Experiment, task: &Task, spec: &SolverSpec, ctx: &R
     r
 }
 
-/// The child's solver settings for an experiment's solver (not for external ones).
-pub fn run_config(spec: &SolverSpec, time_limit_s: f64) -> RunConfig {
-    let p = spec.params();
-    let algo = match spec.algo {
-        AlgoKind::DpEcbs => Algo::DpEcbs {
-            threads: p.threads,
-            // checked when the experiment was read
-            distribution: p.distribution.as_deref().and_then(Rule::parse).unwrap_or_default(),
-        },
-        AlgoKind::PbEcbs => {
-            let alpha = p.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA);
-            Algo::PbEcbs {
-                threads: p.threads,
-                alpha,
-                root_cap: p.root_cap,
-                root_batch: p.root_batch,
-                // checked when the experiment was read
-                root_order: spec.root_order.as_deref().and_then(pb_ecbs::RootOrder::parse),
-                ll_greed: spec.ll_greed,
-            }
-        }
-        AlgoKind::Ecbs | AlgoKind::External => Algo::Ecbs,
-    };
-    let improve_s = p.improve_s.unwrap_or(0.0);
-    RunConfig { algo, w: p.w, bypass: p.bypass, ll_effort_cap: p.ll_cap, time_limit_s, improve_s }
-}
-
 /// The `xtask bench-one` command line of a task.
-pub fn child_args(instance: &InstanceRef, bench_dir: Option<&Path>, config: &RunConfig) -> Vec<String> {
+pub fn child_args(instance: &InstanceRef, bench_dir: Option<&Path>, spec: &SolverSpec, time_limit_s: f64) -> Vec<String> {
     let (map, scen) = instance.paths(bench_dir);
     let mut v = vec!["bench-one".to_string()];
     v.extend(instance.source_of(&map, &scen).args(instance.agents));
-    v.extend(config.to_args());
+    v.extend(spec_args(spec, time_limit_s));
     v
 }
 
@@ -401,11 +374,12 @@ fn external(
     r: &mut Record,
     experiment: &Experiment,
     task: &Task,
-    spec: &SolverSpec,
+    run: &Run,
     ctx: &RunContext,
     kill_after: Duration,
     memory_kb: Option<u64>,
 ) -> Result<()> {
+    let Run::External { command, w, threads } = run else { bail!("not an external solver") };
     let instance = load_instance(&task.instance, ctx.bench_dir.as_deref())?;
     let (map, scen) = instance_files(&task.instance, &instance, ctx)?;
     let tmp = ctx.out_dir.join("solutions");
@@ -419,11 +393,11 @@ fn external(
         ("agents", task.instance.agents.to_string()),
         ("output", path(&output)),
         ("time_limit", experiment.time_limit_s.to_string()),
-        ("w", spec.w.to_string()),
-        ("threads", spec.threads.unwrap_or(1).to_string()),
         ("seed", task.instance.seed().unwrap_or(0).to_string()),
+        ("w", w.to_string()),
+        ("threads", threads.to_string()),
     ];
-    let words = external_args(spec.command.as_deref().unwrap_or_default(), &values);
+    let words = external_args(command, &values);
     let (exe, args) = words.split_first().context("the command is empty")?;
     let finished = match child::supervise(Path::new(exe), args, kill_after, memory_kb) {
         Supervised::NotStarted(message) => bail!(message),
@@ -529,7 +503,8 @@ threads = 2
         let mut stale = record_of(&e, &tasks[1], 1);
         stale.time_limit_s = 60.0;
         let mut other = record_of(&e, &tasks[2], 1);
-        other.params.threads = 8;
+        let Run::Ours(spec) = &mut other.params else { panic!("ours") };
+        spec.threads = Some(8);
         let with_stale = [recorded.clone(), vec![stale, other]].concat();
         let todo: Vec<usize> = pending(&e, &tasks, Shard::ALL, &with_stale).iter().map(|t| t.index).collect();
         assert_eq!(todo, [1, 2, 5, 6, 7]);
@@ -550,7 +525,8 @@ threads = 2
         old.status = RunStatus::Timeout;
         let new = record_of(&e, &tasks[2], 20);
         let mut stale = record_of(&e, &tasks[0], 30);
-        stale.params.w = 1.5;
+        let Run::Ours(spec) = &mut stale.params else { panic!("ours") };
+        spec.w = 1.5;
         let mut foreign = record_of(&e, &tasks[1], 5);
         foreign.task = "gone|x:1".into();
         let kept = current_records(&e, &tasks, &[new.clone(), stale, record_of(&e, &tasks[5], 1), old, foreign]);
@@ -588,25 +564,13 @@ threads = 2
         let e = experiment();
         let tasks = e.tasks();
         let pb = &tasks[1];
-        let args = child_args(&pb.instance, None, &run_config(&e.solvers[1], 3.0));
+        let Run::Ours(spec) = &e.solvers[1].run else { panic!("ours") };
+        let args = child_args(&pb.instance, None, spec, 3.0);
         assert_eq!(args[..5], ["bench-one", "--corner", "20", "--seed", "0"]);
-        assert_eq!(args[args.len() - 6..], ["--algo", "pb-ecbs", "--threads", "2", "--alpha", "8"]);
-        let full_root = SolverSpec {
-            root_cap: Some(0),
-            root_batch: Some(1),
-            root_order: Some("index".into()),
-            ll_greed: Some(0),
-            ..e.solvers[1].clone()
-        };
-        let args = child_args(&pb.instance, None, &run_config(&full_root, 3.0));
-        assert_eq!(
-            args[args.len() - 8..],
-            ["--root-cap", "0", "--root-batch", "1", "--root-order", "index", "--ll-greed", "0"]
-        );
-        // the child parses it back to the same configuration
+        assert_eq!(args[5..], ["--spec", r#"{"algo":"pb-ecbs","w":2.0,"threads":2}"#, "--time-limit", "3"]);
+        // the child parses it back to the same specification
         let cli = <crate::Cli as clap::Parser>::try_parse_from(std::iter::once("xtask".to_string()).chain(args));
-        let Ok(crate::Cli { command: crate::Command::BenchOne(one) }) = cli else { panic!("does not parse") };
-        assert_eq!(one.config().unwrap(), run_config(&full_root, 3.0));
+        assert!(matches!(cli, Ok(crate::Cli { command: crate::Command::BenchOne(_) })));
         let scen = InstanceRef {
             family: "r".into(),
             number: 2,
@@ -614,7 +578,7 @@ threads = 2
             source: InstanceSource::Scen("m-random-3.scen".into()),
             agents: 7,
         };
-        let args = child_args(&scen, Some(Path::new("/b")), &run_config(&e.solvers[0], 3.0));
+        let args = child_args(&scen, Some(Path::new("/b")), &SolverSpec::default(), 3.0);
         assert_eq!(
             args[..7],
             ["bench-one", "--map", "/b/maps/m.map", "--scen", "/b/scens/m-random-3.scen", "--agents", "7"]

@@ -2,10 +2,9 @@
 //! many instances per point, the limits. [`Experiment::tasks`] turns one into the
 //! deterministic task list that `run`, `--shard` and resume all agree on.
 
-use crate::bench_one::{Rule, Source};
-use crate::sweep::record::Params;
+use crate::bench_one::Source;
 use anyhow::{Context, Result, bail};
-use pb_ecbs::RootOrder;
+use mapf_solvers::SolverSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -28,7 +27,18 @@ pub struct Experiment {
     #[serde(default = "default_kill_grace_s")]
     pub kill_grace_s: f64,
     pub families: Vec<Family>,
-    pub solvers: Vec<SolverSpec>,
+    pub solvers: Vec<SolverEntry>,
+    /// Runs of every task (1: each once). With more, the task list runs the whole\n    /// experiment once, then again, so that repetitions of a solver interleave with the\n    /// other solvers' (for A/B timing on a noisy machine).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub repetitions: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 fn default_memory_limit_mb() -> u64 {
@@ -85,175 +95,140 @@ impl Family {
     }
 }
 
-/// One solver of an experiment.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SolverSpec {
-    /// The name in plots, tables and task ids; unique in the experiment.
+/// One solver of an experiment: a name (unique in the experiment) and how it runs. In
+/// the file, `name` beside the keys of a [`SolverSpec`] (`algo`, `w`, `threads`, ...), or
+/// beside `command` for an external solver.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverEntry {
+    /// The name in plots, tables and task ids.
     pub name: String,
-    pub algo: AlgoKind,
-    #[serde(default = "default_w")]
-    pub w: f64,
-    #[serde(default = "default_true")]
-    pub bypass: bool,
-    #[serde(default)]
-    pub threads: Option<usize>,
-    /// DP-ECBS's rule: `portfolio` (default), `deterministic`, `random` or `leader`.
-    #[serde(default)]
-    pub distribution: Option<String>,
-    /// PB-ECBS's alpha (default: the solver's).
-    #[serde(default)]
-    pub alpha: Option<usize>,
-    /// PB-ECBS's low-level effort cap for the root (0: the same as `ll_cap`; default:
-    /// the solver's).
-    #[serde(default)]
-    pub root_cap: Option<u64>,
-    /// PB-ECBS's root batch (1: the root planned one agent at a time; default: the
-    /// solver's).
-    #[serde(default)]
-    pub root_batch: Option<usize>,
-    /// PB-ECBS's root order: `index` or `shortest` (default: the solver's, shortest).
-    #[serde(default)]
-    pub root_order: Option<String>,
-    /// PB-ECBS's low-level FOCAL order (`mapf solve --ll-greed`; default: the solver's).
-    #[serde(default)]
-    pub ll_greed: Option<u32>,
-    /// Low-level effort cap (0 = unlimited; default: the solver's).
-    #[serde(default)]
-    pub ll_cap: Option<u64>,
-    /// Seconds of improvement after the search (`mapf solve --improve`; default: none).
-    #[serde(default)]
-    pub improve_s: Option<f64>,
-    /// For `external`: the command line, split on spaces after substitution of
-    /// `{map} {scen} {agents} {output} {time_limit} {w} {threads} {seed}`.
-    #[serde(default)]
-    pub command: Option<String>,
+    pub run: Run,
 }
 
-fn default_w() -> f64 {
-    2.0
+/// How a solver runs: one of ours by its specification, or an external command that
+/// writes a LaCAM-format solution file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Run {
+    Ours(SolverSpec),
+    /// The command line, split on spaces after substitution of
+    /// `{map} {scen} {agents} {output} {time_limit} {w} {threads} {seed}`; `w` (default
+    /// 2) and `threads` (default 1) are what the file gives for them.
+    External { command: String, w: f64, threads: usize },
 }
 
-fn default_true() -> bool {
-    true
-}
-
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AlgoKind {
-    Ecbs,
-    DpEcbs,
-    PbEcbs,
-    /// A command that writes a lacam-format solution file.
-    External,
-}
-
-impl AlgoKind {
-    pub fn name(self) -> &'static str {
+impl Run {
+    /// The threads it runs on (an external solver's as the file does not say: 1).
+    pub fn threads(&self) -> usize {
         match self {
-            AlgoKind::Ecbs => "ecbs",
-            AlgoKind::DpEcbs => "dp-ecbs",
-            AlgoKind::PbEcbs => "pb-ecbs",
-            AlgoKind::External => "external",
+            Run::Ours(spec) => spec.threads(),
+            Run::External { threads, .. } => *threads,
         }
+    }
+
+    /// The same run with its thread count left to the default: what solvers that differ
+    /// only in their threads share.
+    pub fn without_threads(&self) -> Run {
+        match self {
+            Run::Ours(spec) => Run::Ours(SolverSpec { threads: None, ..spec.clone() }),
+            external => external.clone(),
+        }
+    }
+
+    /// The solver without its thread count: `dp-ecbs, w = 2, --distribution random`, or
+    /// `external: COMMAND`.
+    pub fn describe_without_threads(&self) -> String {
+        match self {
+            Run::Ours(spec) => format!("{}, {}", spec.algo, spec.options()),
+            Run::External { command, .. } => format!("external: {command}"),
+        }
+    }
+
+    /// The keys of the run in a file.
+    fn to_table(&self) -> toml::Table {
+        match self {
+            Run::Ours(spec) => match toml::Table::try_from(spec) {
+                Ok(t) => t,
+                Err(e) => unreachable!("a specification is a table: {e}"),
+            },
+            Run::External { command, w, threads } => {
+                let mut t = toml::Table::new();
+                t.insert("algo".into(), "external".into());
+                t.insert("command".into(), command.clone().into());
+                t.insert("w".into(), (*w).into());
+                t.insert("threads".into(), (*threads as i64).into());
+                t
+            }
+        }
+    }
+
+    /// The run of a file's keys (without the entry's `name`).
+    fn from_table(mut t: toml::Table) -> std::result::Result<Run, String> {
+        let Some(command) = t.remove("command") else {
+            return t.try_into().map(Run::Ours).map_err(|e| e.message().to_string());
+        };
+        let command = command.as_str().ok_or("command must be a string")?.to_string();
+        if t.remove("algo").is_some_and(|a| a.as_str() != Some("external")) {
+            return Err("command is for algo = \"external\"".into());
+        }
+        let w = match t.remove("w") {
+            None => 2.0,
+            Some(v) => v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or("w must be a number")?,
+        };
+        let threads = match t.remove("threads") {
+            None => 1,
+            Some(v) => v.as_integer().and_then(|n| usize::try_from(n).ok()).ok_or("threads must be a count")?,
+        };
+        if let Some(key) = t.keys().next() {
+            return Err(format!("{key} is not for an external solver (it takes name, command, w and threads)"));
+        }
+        Ok(Run::External { command, w, threads })
     }
 }
 
-impl SolverSpec {
-    /// The parameters as recorded (defaults filled in).
-    pub fn params(&self) -> Params {
-        Params {
-            algo: self.algo.name().to_string(),
-            w: self.w,
-            bypass: self.bypass,
-            threads: self.threads.unwrap_or(1),
-            distribution: match self.algo {
-                AlgoKind::DpEcbs => Some(self.distribution.clone().unwrap_or_else(|| Rule::default().name().into())),
-                _ => None,
-            },
-            alpha: match self.algo {
-                AlgoKind::PbEcbs => Some(self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA)),
-                _ => None,
-            },
-            ll_cap: match self.algo {
-                AlgoKind::External => None,
-                _ => match self.ll_cap {
-                    None => Some(ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP),
-                    Some(0) => None,
-                    Some(n) => Some(n),
-                },
-            },
-            root_cap: self.root_cap,
-            root_batch: self.root_batch,
-            root_order: match self.algo {
-                AlgoKind::PbEcbs => {
-                    Some(self.root_order.clone().unwrap_or_else(|| pb_ecbs::DEFAULT_ROOT_ORDER.name().into()))
-                }
-                _ => None,
-            },
-            ll_greed: match self.algo {
-                AlgoKind::PbEcbs => Some(self.ll_greed.unwrap_or(pb_ecbs::DEFAULT_GREED)),
-                _ => None,
-            },
-            improve_s: self.improve_s.filter(|&t| t > 0.0),
-            command: self.command.clone(),
-        }
+impl Serialize for Run {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        self.to_table().serialize(s)
     }
+}
 
+impl<'de> Deserialize<'de> for Run {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Run, D::Error> {
+        Run::from_table(toml::Table::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
+impl Serialize for SolverEntry {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut t = self.run.to_table();
+        t.insert("name".into(), self.name.clone().into());
+        t.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for SolverEntry {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<SolverEntry, D::Error> {
+        let mut t = toml::Table::deserialize(d)?;
+        let name = match t.remove("name") {
+            Some(toml::Value::String(n)) => n,
+            _ => return Err(serde::de::Error::custom("a solver needs name = \"...\"")),
+        };
+        let run = Run::from_table(t).map_err(|e| serde::de::Error::custom(format!("solver {name}: {e}")))?;
+        Ok(SolverEntry { name, run })
+    }
+}
+
+impl SolverEntry {
     fn check(&self) -> Result<()> {
         let name = &self.name;
-        if name.is_empty() || name.contains(['|', '/', ' ']) {
-            bail!("solver name {name:?}: give a non-empty name without '|', '/' or spaces");
+        if name.is_empty() || name.contains(['|', '/', ' ', '#']) {
+            bail!("solver name {name:?}: give a non-empty name without '|', '/', '#' or spaces");
         }
-        if !(self.w >= 1.0 && self.w.is_finite()) {
-            bail!("solver {name}: w must be a finite number >= 1, not {}", self.w);
-        }
-        if self.threads == Some(0) {
-            bail!("solver {name}: threads must be at least 1");
-        }
-        match self.algo {
-            AlgoKind::Ecbs if self.threads.is_some_and(|t| t != 1) => {
-                bail!("solver {name}: serial ECBS has one thread; use dp-ecbs or pb-ecbs for more")
+        match &self.run {
+            Run::Ours(spec) => spec.check().with_context(|| format!("solver {name}"))?,
+            Run::External { command, .. } if !command.contains("{output}") => {
+                bail!("solver {name}: the command must write its solution to {{output}}")
             }
-            AlgoKind::External if self.command.as_deref().is_none_or(|c| c.trim().is_empty()) => {
-                bail!("solver {name}: an external solver needs a command")
-            }
-            AlgoKind::External => {
-                let c = self.command.as_deref().unwrap_or_default();
-                if !c.contains("{output}") {
-                    bail!("solver {name}: the command must write its solution to {{output}}");
-                }
-            }
-            _ if self.command.is_some() => bail!("solver {name}: command is for algo = \"external\""),
-            _ => {}
-        }
-        if let Some(d) = &self.distribution
-            && (self.algo != AlgoKind::DpEcbs || Rule::parse(d).is_none())
-        {
-            let names: Vec<&str> = Rule::ALL.iter().map(|r| r.name()).collect();
-            bail!("solver {name}: distribution {d:?} is for dp-ecbs and is one of {}", names.join(", "));
-        }
-        if (self.alpha.is_some()
-            || self.root_cap.is_some()
-            || self.root_batch.is_some()
-            || self.root_order.is_some()
-            || self.ll_greed.is_some())
-            && self.algo != AlgoKind::PbEcbs
-        {
-            bail!("solver {name}: alpha, root_cap, root_batch, root_order and ll_greed are for pb-ecbs");
-        }
-        if let Some(o) = &self.root_order
-            && RootOrder::parse(o).is_none()
-        {
-            bail!("solver {name}: root_order {o:?} is index or shortest");
-        }
-        if self.root_batch == Some(0) {
-            bail!("solver {name}: root_batch must be at least 1");
-        }
-        if let Some(t) = self.improve_s
-            && (self.algo == AlgoKind::External || !(t >= 0.0 && t.is_finite()))
-        {
-            bail!("solver {name}: improve_s is a finite number of seconds >= 0, for our solvers only, not {t}");
+            Run::External { .. } => {}
         }
         Ok(())
     }
@@ -379,6 +354,9 @@ impl Experiment {
         if !(self.kill_grace_s >= 0.0 && self.kill_grace_s.is_finite()) {
             bail!("kill_grace_s must be a number of seconds >= 0, not {}", self.kill_grace_s);
         }
+        if self.repetitions == 0 {
+            bail!("repetitions must be at least 1");
+        }
         if self.memory_limit_mb == 0 {
             bail!("memory_limit_mb must be positive");
         }
@@ -457,10 +435,15 @@ impl Experiment {
     /// solver (in file order). The same file always gives the same list.
     pub fn tasks(&self) -> Vec<Task> {
         let mut out = Vec::new();
-        for instance in self.instances() {
-            for (s, solver) in self.solvers.iter().enumerate() {
-                let id = format!("{}|{}", solver.name, instance.id());
-                out.push(Task { index: out.len(), instance: instance.clone(), solver: s, id });
+        for rep in 0..self.repetitions {
+            for instance in self.instances() {
+                for (s, solver) in self.solvers.iter().enumerate() {
+                    let mut id = format!("{}|{}", solver.name, instance.id());
+                    if self.repetitions > 1 {
+                        id.push_str(&format!("#{rep}"));
+                    }
+                    out.push(Task { index: out.len(), instance: instance.clone(), solver: s, id });
+                }
             }
         }
         out
@@ -675,19 +658,38 @@ alpha = 4
     }
 
     #[test]
-    fn params_fill_in_defaults() {
+    fn solvers_are_specifications_with_a_name() {
         let e = small();
-        let p = e.solvers[0].params();
-        assert_eq!((p.algo.as_str(), p.w, p.bypass, p.threads), ("ecbs", 2.0, true, 1));
-        assert_eq!(p.ll_cap, Some(ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP));
-        assert_eq!(e.solvers[1].params().distribution.as_deref(), Some("deterministic"));
-        assert_eq!(e.solvers[2].params().alpha, Some(4));
-        assert_eq!(e.solvers[2].params().distribution, None);
-        // PB-ECBS's records say its root order and greed, the solver's defaults if unset
-        assert_eq!(e.solvers[2].params().root_order.as_deref(), Some("shortest"));
-        assert_eq!(pb_ecbs::DEFAULT_ROOT_ORDER, pb_ecbs::RootOrder::Shortest);
-        assert_eq!(e.solvers[2].params().ll_greed, Some(pb_ecbs::DEFAULT_GREED));
-        assert_eq!((p.root_order, p.ll_greed), (None, None));
+        assert_eq!(e.solvers[0].run, Run::Ours(SolverSpec::of(mapf_solvers::Algo::Ecbs)));
+        let Run::Ours(dp) = &e.solvers[1].run else { panic!("not ours") };
+        assert_eq!((dp.threads, dp.distribution), (Some(2), Some(dp_ecbs::Distribution::Deterministic)));
+        let Run::Ours(pb) = &e.solvers[2].run else { panic!("ours") };
+        assert_eq!(pb.describe(), "pb-ecbs, 2 threads, w = 2, --alpha 4");
+        assert_eq!(e.solvers[2].run.describe_without_threads(), "pb-ecbs, w = 2, --alpha 4");
+        // an entry round-trips through a record's JSON
+        for entry in &e.solvers {
+            let json = serde_json::to_string(entry).unwrap();
+            assert_eq!(&serde_json::from_str::<SolverEntry>(&json).unwrap(), entry, "{json}");
+            let run: Run = serde_json::from_str(&serde_json::to_string(&entry.run).unwrap()).unwrap();
+            assert_eq!(run, entry.run);
+        }
+        let ext: SolverEntry =
+            toml::from_str("name = \"lacam\"\nalgo = \"external\"\ncommand = \"lacam -o {output}\"").unwrap();
+        assert_eq!(ext.run, Run::External { command: "lacam -o {output}".into(), w: 2.0, threads: 1 });
+        let json = serde_json::to_string(&ext).unwrap();
+        assert_eq!(serde_json::from_str::<SolverEntry>(&json).unwrap(), ext);
+    }
+
+    #[test]
+    fn repetitions_interleave() {
+        let e = Experiment { repetitions: 3, ..small() };
+        let tasks = e.tasks();
+        let once = small().tasks();
+        assert_eq!(tasks.len(), 3 * once.len());
+        assert_eq!(tasks[0].id, format!("{}#0", once[0].id));
+        assert_eq!(tasks[1].id, format!("{}#0", once[1].id));
+        assert_eq!(tasks[once.len()].id, format!("{}#1", once[0].id));
+        assert_eq!(tasks.iter().map(|t| &t.id).collect::<HashSet<_>>().len(), tasks.len());
     }
 
     #[test]
@@ -738,20 +740,21 @@ alpha = 4
         let improve = |value: &str| {
             edit("name = \"ecbs\"\nalgo = \"ecbs\"", &format!("name = \"ecbs\"\nalgo = \"ecbs\"\nimprove_s = {value}"))
         };
-        assert!(improve("-1.0").contains("improve_s"));
-        assert!(improve("inf").contains("improve_s"));
+        assert!(improve("-1.0").contains("--improve"));
+        assert!(improve("inf").contains("--improve"));
         assert!(
             edit("name = \"ecbs\"\nalgo = \"ecbs\"", "name = \"ecbs\"\nalgo = \"ecbs\"\nthreads = 4")
-                .contains("one thread")
+                .contains("--threads 4: this option is for")
         );
-        assert!(edit("algo = \"ecbs\"", "algo = \"external\"").contains("command"));
+        assert!(edit("algo = \"ecbs\"", "algo = \"external\"").contains("external"));
+        assert!(edit("alpha = 4", "alpha = 4\nrepetitions = 2").contains("repetitions"));
         assert!(edit("algo = \"ecbs\"", "algo = \"external\"\ncommand = \"run {map}\"").contains("{output}"));
         assert!(edit("algo = \"ecbs\"", "algo = \"lacam\"").contains("bad.toml"));
         assert!(edit("source = \"corner\"", "source = \"corner\"\nmap = \"x.map\"").contains("generated"));
-        assert!(edit("alpha = 4", "alpha = 4\nroot_order = \"random\"").contains("root_order"));
+        assert!(edit("alpha = 4", "alpha = 4\nroot_order = \"random\"").contains("random"));
         assert!(
-            edit("name = \"ecbs\"\nalgo = \"ecbs\"", "name = \"ecbs\"\nalgo = \"ecbs\"\nll_greed = 3")
-                .contains("for pb-ecbs")
+            edit("name = \"ecbs\"\nalgo = \"ecbs\"", "name = \"ecbs\"\nalgo = \"ecbs\"\nalpha = 3")
+                .contains("for --algo pb-ecbs")
         );
     }
 
@@ -772,6 +775,7 @@ alpha = 4
         assert_eq!(
             names,
             [
+                "auto",
                 "dense",
                 "dense-quick",
                 "dense-threads",

@@ -1,9 +1,9 @@
-//! Runs one instance in a child process (`xtask bench-one`) under a hard kill limit and
-//! turns whatever happened, a report, a crash, a kill or an out-of-memory death, into a
-//! [`ChildOutcome`]; nothing here ever aborts the whole benchmark.
+//! Runs one instance in a child process (`xtask bench-one`, or an external solver) under
+//! a hard kill limit and a memory limit, and turns whatever happened, a report, a crash,
+//! a kill or an out-of-memory death, into a [`ChildOutcome`]; nothing here ever aborts a
+//! whole sweep. [`Environment`] is what every record says about the machine and the tree.
 
-use crate::bench_ecbs::sets::{Entry, Source};
-use crate::bench_one::{self, ChildReport, RunConfig, parse_report, read_peak_rss_kb};
+use crate::bench_one::{ChildReport, parse_report, read_peak_rss_kb};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -89,24 +89,6 @@ pub fn supervise(exe: &Path, args: &[String], kill_after: Duration, memory_limit
     Supervised::Exited(Finished { status, stdout, stderr, wall_s, peak_rss_kb: last_rss })
 }
 
-/// The command line of the child for `entry` (the executable excluded).
-pub fn child_args(entry: &Entry, bench_dir: &Path, config: &RunConfig) -> Vec<String> {
-    let map = bench_dir.join("maps").join(entry.map);
-    let scen = match entry.source {
-        Source::Scenario(s) => bench_dir.join("scens").join(s),
-        _ => PathBuf::new(),
-    };
-    let source = match entry.source {
-        Source::Scenario(_) => bench_one::Source::Scen { map: &map, scen: &scen },
-        Source::Random { seed } => bench_one::Source::Random { map: &map, seed },
-        Source::Corner { seed } => bench_one::Source::Corner { seed },
-    };
-    let mut v = vec!["bench-one".to_string()];
-    v.extend(source.args(entry.agents));
-    v.extend(config.to_args());
-    v
-}
-
 fn drain(mut r: impl Read + Send + 'static) -> JoinHandle<String> {
     std::thread::spawn(move || {
         let mut buf = Vec::new();
@@ -161,52 +143,39 @@ pub fn tail(text: &str, n: usize) -> String {
     lines[lines.len().saturating_sub(n)..].join(" | ")
 }
 
+
+/// Facts about the machine and the tree, recorded with every run.
+#[derive(Clone, Debug, Default)]
+pub struct Environment {
+    pub git_rev: Option<String>,
+    pub git_dirty: Option<bool>,
+    pub nproc: usize,
+    pub host: Option<String>,
+}
+
+impl Environment {
+    pub fn probe(root: &Path) -> Environment {
+        let git = |args: &[&str]| -> Option<String> {
+            let out = Command::new("git").arg("-C").arg(root).args(args).output().ok()?;
+            out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+        };
+        let host = std::env::var("HOSTNAME")
+            .ok()
+            .or_else(|| std::fs::read_to_string("/etc/hostname").ok())
+            .map(|h| h.trim().to_string())
+            .filter(|h| !h.is_empty());
+        Environment {
+            git_rev: git(&["rev-parse", "--short", "HEAD"]).filter(|s| !s.is_empty()),
+            git_dirty: git(&["status", "--porcelain", "--untracked-files=no"]).map(|s| !s.is_empty()),
+            nproc: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            host,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bench_ecbs::sets::{Set, entries};
-    use crate::bench_one::{Algo, Rule};
-
-    #[test]
-    fn child_command_line() {
-        let config = RunConfig {
-            algo: Algo::Ecbs,
-            w: 2.0,
-            bypass: true,
-            ll_effort_cap: Some(4096),
-            time_limit_s: 60.0,
-            improve_s: 0.0,
-        };
-        let e = entries(Set::Quick)[0];
-        let args = child_args(&e, Path::new("/b"), &config);
-        assert_eq!(
-            args,
-            [
-                "bench-one",
-                "--map",
-                "/b/maps/random-32-32-20.map",
-                "--scen",
-                "/b/scens/random-32-32-20-random-1.scen",
-                "--agents",
-                "100",
-                "--time-limit",
-                "60",
-                "--w",
-                "2",
-                "--ll-cap",
-                "4096",
-                "--algo",
-                "ecbs"
-            ]
-        );
-        let s = entries(Set::Large)[3];
-        let args = child_args(&s, Path::new("/b"), &config);
-        assert_eq!(args[3..7], ["--random-seed", "0", "--agents", "1000"]);
-        let dp = RunConfig { algo: Algo::DpEcbs { threads: 2, distribution: Rule::Random }, ..config };
-        let args = child_args(&Entry::corner(150, 7), Path::new("/b"), &dp);
-        assert_eq!(args[..5], ["bench-one", "--corner", "150", "--seed", "7"]);
-        assert_eq!(args[11..], ["--algo", "dp-ecbs", "--threads", "2", "--distribution", "random"]);
-    }
 
     fn which_python() -> bool {
         Command::new("python3").arg("-c").arg("pass").status().is_ok_and(|s| s.success())
