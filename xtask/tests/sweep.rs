@@ -4,22 +4,34 @@
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use test_support::{bench_path, benchmarks_dir};
 
 fn xtask() -> Command {
     Command::new(env!("CARGO_BIN_EXE_xtask"))
 }
 
 /// The `mapf` binary of this build, built with the workspace's tests (`cargo test
-/// --workspace` builds every member's binaries before any test runs).
-fn mapf_binary() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_BIN_EXE_xtask")).parent()?;
+/// --workspace` builds every member's binaries before any test runs). Panics when it is
+/// missing: the external-solver part of the sweep is never skipped.
+fn mapf_binary() -> PathBuf {
+    let dir = Path::new(env!("CARGO_BIN_EXE_xtask")).parent().expect("the xtask binary has a folder");
     let exe = dir.join(format!("mapf{}", std::env::consts::EXE_SUFFIX));
-    exe.is_file().then_some(exe)
+    assert!(
+        exe.is_file(),
+        "no mapf binary beside xtask at {}: run cargo test --workspace (or cargo build -p mapf-cli first)",
+        exe.display()
+    );
+    exe
 }
 
-fn bench_dir() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks");
-    dir.join("maps/random-32-32-20.map").is_file().then_some(dir)
+/// The vendored benchmark folder, which holds the two random-32-32-20 scenarios the
+/// sweep reads.
+fn bench_dir() -> PathBuf {
+    for i in 1..=2 {
+        bench_path(&format!("scens/random-32-32-20-random-{i}.scen"));
+    }
+    bench_path("maps/random-32-32-20.map");
+    benchmarks_dir()
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -91,26 +103,17 @@ fn tasks(records: &[Value]) -> Vec<String> {
 #[test]
 fn a_quick_sweep_runs_resumes_shards_and_reports() {
     let mapf = mapf_binary();
-    if mapf.is_none() {
-        eprintln!("skipping the external-solver part: no mapf binary beside xtask (run cargo test --workspace)");
-    }
     let bench = bench_dir();
-    if bench.is_none() {
-        eprintln!("skipping the scenario family: ../shared/benchmarks is absent");
-    }
     let dir = scratch("e2e");
-    let exp = experiment(&dir, mapf.as_deref(), bench.is_some());
+    let exp = experiment(&dir, Some(&mapf), true);
     let exp_s = exp.to_str().unwrap();
     let out = dir.join("out");
     let out_s = out.to_str().unwrap();
     let mut base: Vec<&str> = vec!["run", exp_s, "--out", out_s];
-    let bench_s;
-    if let Some(b) = &bench {
-        bench_s = b.to_str().unwrap().to_string();
-        base.extend(["--bench-dir", &bench_s]);
-    }
-    let solvers = if mapf.is_some() { 5 } else { 4 };
-    let instances = 4 + if bench.is_some() { 2 } else { 0 };
+    let bench_s = bench.to_str().unwrap().to_string();
+    base.extend(["--bench-dir", &bench_s]);
+    // four solvers and the external mapf, on 2 x 2 corner instances and 2 scenarios
+    let (solvers, instances) = (5, 4 + 2);
     let total = solvers * instances;
 
     // the whole sweep

@@ -4,19 +4,13 @@
 //! ended by an expansion cap (a hang, deadlock or lost node would fail or never end).
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::reference::ExactSolver;
 use ecbs_serial::{Ecbs, EcbsConfig};
-use mapf_core::generate::{random_agents, random_map};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Outcome, SolveReport, Solver, Status};
 use proptest::prelude::*;
 use std::sync::Arc;
-
-fn instance(w: u32, h: u32, obstacles: f64, agents: usize, seed: u64) -> Option<Instance> {
-    let grid = Arc::new(random_map(w, h, obstacles, seed).ok()?);
-    let (s, g) = random_agents(&grid, agents, seed + 1).ok()?;
-    Instance::new(format!("rand-{w}x{h}-{seed}"), "gen.map", grid, s, g).ok()
-}
+use test_support::reference::ExactSolver;
+use test_support::tiny::{generated, tiny_generated};
 
 fn dp(threads: usize, distribution: Distribution, w: f64) -> DpEcbs {
     DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution })
@@ -36,7 +30,7 @@ fn check_report(inst: &Instance, r: &SolveReport, w: f64) {
 fn one_thread_equals_serial_ecbs() {
     let (mut compared, mut with_root_conflicts) = (0, 0);
     for seed in 0..12 {
-        let Some(inst) = instance(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
+        let Some(inst) = generated(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
         let serial = Ecbs::new(EcbsConfig::default()).solve(&inst, &budget);
         for d in
@@ -64,7 +58,7 @@ fn one_thread_equals_serial_ecbs() {
 #[test]
 fn parallel_runs_solve_and_stay_in_bound() {
     for seed in 0..6 {
-        let inst = instance(16, 16, 0.15, 40, seed).expect("instance");
+        let inst = generated(16, 16, 0.15, 40, seed).expect("instance");
         for threads in [2, 3, 8] {
             for d in [
                 Distribution::Random { seed },
@@ -103,19 +97,11 @@ fn unreachable_goal_is_infeasible_at_any_thread_count() {
     }
 }
 
-/// Random tiny instances: up to 3 agents on up to 5x5 cells, so the exact solver applies.
-fn tiny() -> impl Strategy<Value = Instance> {
-    (2u32..=5, 2u32..=5, 0.0f64..0.35, 1usize..=3, any::<u64>()).prop_filter_map("no instance", |(w, h, o, k, seed)| {
-        let inst = instance(w, h, o, k, seed)?;
-        ExactSolver::accepts(&inst).then_some(inst)
-    })
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
 
     #[test]
-    fn within_w_of_optimal_at_every_thread_count(inst in tiny(), wi in 0usize..3, rule in 0usize..4) {
+    fn within_w_of_optimal_at_every_thread_count(inst in tiny_generated(), wi in 0usize..3, rule in 0usize..4) {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
@@ -151,7 +137,7 @@ fn stress_many_short_eight_thread_runs() {
     for seed in 0..150u64 {
         let side = 8 + (seed % 9) as u32;
         let agents = 4 + (seed % 23) as usize;
-        let Some(inst) = instance(side, side, 0.2, agents, seed) else { continue };
+        let Some(inst) = generated(side, side, 0.2, agents, seed) else { continue };
         let cap = 1 + seed % 200;
         let d = match seed % 4 {
             0 => Distribution::Random { seed },

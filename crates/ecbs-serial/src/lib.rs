@@ -7,7 +7,6 @@ pub mod ecbs;
 pub mod expand;
 pub mod node;
 pub mod queue;
-pub mod reference;
 
 pub use conflict::{Conflict, ConflictKind};
 pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};

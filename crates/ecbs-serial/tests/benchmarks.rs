@@ -1,31 +1,30 @@
-//! Serial ECBS on real MovingAI instances (design.md sections 2 and 7): each one solved
-//! with w = 2 within an expansion cap, validated, and `SOC <= 2 * LB`. The data lives in
-//! `../shared/benchmarks` next to the project; each test skips with a printed reason when
-//! it is absent.
+//! Serial ECBS on real MovingAI instances (docs/design.md section 2): each one solved
+//! with w = 2 within an expansion cap, validated, and `SOC <= 2 * LB`. The files are the
+//! ones vendored in `data/benchmarks/`; a missing file fails the test. The game map
+//! (den312d) is not shipped: its test is `#[ignore]`d and reads the full MovingAI set
+//! named by `MAPF_BENCHMARKS`.
 
 use ecbs_serial::{Ecbs, EcbsConfig};
 use mapf_core::movingai::load_instance;
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Outcome, Solver};
-use std::path::PathBuf;
+use std::path::Path;
+use test_support::{bench_path, full_bench_path};
 
 /// High-level expansion cap of every run (the instances below need fewer than 20).
 const CAP: u64 = 2_000;
 
-fn benchmarks() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks"))
-}
-
 /// Solves the first `k` agents of `scens/{scen}.scen` on `maps/{map}.map` with ECBS at
 /// w = 2 and checks the result.
 fn check(map: &str, scen: &str, k: usize) {
-    let dir = benchmarks();
-    let (map_path, scen_path) = (dir.join(format!("maps/{map}.map")), dir.join(format!("scens/{scen}.scen")));
-    if !map_path.is_file() || !scen_path.is_file() {
-        eprintln!("skipped: {} or {} is absent (benchmark data not found)", map_path.display(), scen_path.display());
-        return;
-    }
-    let inst = load_instance(&map_path, &scen_path, k).unwrap_or_else(|e| panic!("{scen}: {e}"));
+    let (map_path, scen_path) = (bench_path(&format!("maps/{map}.map")), bench_path(&format!("scens/{scen}.scen")));
+    check_files(&map_path, &scen_path, k);
+}
+
+/// [`check`] on files given by path.
+fn check_files(map_path: &Path, scen_path: &Path, k: usize) {
+    let scen = scen_path.display();
+    let inst = load_instance(map_path, scen_path, k).unwrap_or_else(|e| panic!("{scen}: {e}"));
     assert_eq!(inst.num_agents(), k);
     let config = EcbsConfig { w: 2.0, ..EcbsConfig::default() };
     let report = Ecbs::new(config).solve(&inst, &Budget::unlimited().with_expansions(CAP));
@@ -64,8 +63,9 @@ fn room_32_32_4_with_50_agents() {
 }
 
 #[test]
+#[ignore = "needs the full MovingAI set: set MAPF_BENCHMARKS and pass --ignored"]
 fn den312d_with_100_agents() {
-    check("den312d", "den312d-random-1", 100);
+    check_files(&full_bench_path("maps/den312d.map"), &full_bench_path("scens/den312d-random-1.scen"), 100);
 }
 
 #[test]
@@ -74,7 +74,7 @@ fn warehouse_10_20_10_2_1_with_100_agents() {
 }
 
 #[test]
-fn missing_data_is_skipped_not_failed() {
-    // The skip path itself: a map that does not exist is reported and ignored.
+#[should_panic(expected = "is missing")]
+fn missing_data_fails_rather_than_skips() {
     check("no-such-map", "no-such-scen", 1);
 }

@@ -17,15 +17,14 @@
 //! the search (`lowlevel::Improving`) on ECBS's plans.
 
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
-use ecbs_serial::reference::{ExactSolver, MAX_AGENTS};
 use ecbs_serial::{ConflictChoice, Ecbs, EcbsConfig};
 use mapf_core::validate::validate;
-use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, SolveReport, Solver};
-use proptest::prelude::*;
+use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver};
 use proptest::test_runner::{Config, FileFailurePersistence, RngSeed, TestCaseError, TestRunner};
 use std::cell::RefCell;
-use std::fmt;
 use std::sync::Arc;
+use test_support::reference::{ExactSolver, MAX_AGENTS};
+use test_support::tiny::{Case, cases};
 
 /// High-level expansion cap of every ECBS run on a solvable (or unknown) instance.
 const CAP: u64 = 20_000;
@@ -38,87 +37,6 @@ const TINY_CASES: u32 = 400;
 const LARGE_CASES: u32 = 150;
 /// The largest share of w = 2 runs on solvable tiny instances allowed to hit [`CAP`].
 const MAX_W2_CAPPED_SHARE: f64 = 0.02;
-
-/// A random instance, printed as a picture plus the agents (so a failure reads well).
-#[derive(Clone)]
-struct Case {
-    width: u32,
-    height: u32,
-    free: Vec<bool>,
-    starts: Vec<(u32, u32)>,
-    goals: Vec<(u32, u32)>,
-}
-
-/// An agent's start and goal, `(x, y)` each.
-type Endpoints = ((u32, u32), (u32, u32));
-
-impl Case {
-    /// A case from a picture (`.` free, `@` blocked) and the agents' endpoints.
-    fn from_rows(rows: &[&str], agents: &[Endpoints]) -> Case {
-        Case {
-            width: rows[0].len() as u32,
-            height: rows.len() as u32,
-            free: rows.iter().flat_map(|r| r.chars().map(|c| c == '.')).collect(),
-            starts: agents.iter().map(|a| a.0).collect(),
-            goals: agents.iter().map(|a| a.1).collect(),
-        }
-    }
-
-    fn instance(&self) -> Instance {
-        let grid = Arc::new(Grid::from_mask(self.width, self.height, &self.free));
-        Instance::from_coords("prop", "prop.map", grid, &self.starts, &self.goals).expect("strategy builds valid cases")
-    }
-}
-
-impl fmt::Debug for Case {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "Case {}x{} (x = column, y = row, (0,0) top-left)", self.width, self.height)?;
-        for y in 0..self.height {
-            let row: String =
-                (0..self.width).map(|x| if self.free[(y * self.width + x) as usize] { '.' } else { '@' }).collect();
-            writeln!(f, "  {row}")?;
-        }
-        for (a, (s, g)) in self.starts.iter().zip(&self.goals).enumerate() {
-            writeln!(f, "  agent {a}: ({},{}) -> ({},{})", s.0, s.1, g.0, g.1)?;
-        }
-        Ok(())
-    }
-}
-
-/// Grids of `sizes x sizes` cells, each free with probability `p_free`, and `agents`
-/// agents with distinct starts and distinct goals, drawn from the largest connected
-/// component when `one_component` (else from all free cells).
-fn cases(
-    sizes: std::ops::RangeInclusive<u32>,
-    p_free: f64,
-    agents: std::ops::RangeInclusive<usize>,
-    one_component: bool,
-) -> impl Strategy<Value = Case> {
-    (sizes.clone(), sizes)
-        .prop_flat_map(move |(w, h)| {
-            (Just(w), Just(h), proptest::collection::vec(proptest::bool::weighted(p_free), (w * h) as usize))
-        })
-        .prop_filter_map("too few free cells", move |(w, h, free)| {
-            let grid = Grid::from_mask(w, h, &free);
-            let cells: Vec<(u32, u32)> = if one_component {
-                grid.largest_component().into_iter().map(|c| grid.coords(c)).collect()
-            } else {
-                (0..grid.num_cells() as u32).map(|c| grid.coords(Cell(c))).collect()
-            };
-            (cells.len() >= 2).then_some((w, h, free, cells))
-        })
-        .prop_flat_map(move |(w, h, free, cells)| {
-            let k = *agents.start()..=(*agents.end()).min(cells.len());
-            (Just((w, h, free)), k, Just(cells.clone()).prop_shuffle(), Just(cells).prop_shuffle())
-        })
-        .prop_map(|((width, height, free), k, s, g)| Case {
-            width,
-            height,
-            free,
-            starts: s[..k].to_vec(),
-            goals: g[..k].to_vec(),
-        })
-}
 
 /// The ECBS configurations checked against the exact solver.
 fn configs() -> Vec<EcbsConfig> {

@@ -4,6 +4,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use test_support::bench_path;
 
 /// What one run of the binary produced.
 #[derive(Debug)]
@@ -53,16 +54,6 @@ fn s(p: &Path) -> String {
 
 fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn bench_dir() -> Option<PathBuf> {
-    let dir = repo_root().join("../shared/benchmarks");
-    if dir.join("maps").is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: benchmark folder {} is absent", dir.display());
-        None
-    }
 }
 
 /// A 3x3 open map where two agents swap the ends of the middle row.
@@ -371,10 +362,9 @@ fn malformed_solution_exits_2_with_file_and_line() {
 
 #[test]
 fn benchmark_instance_solves_and_validates() {
-    let Some(bench) = bench_dir() else { return };
     let dir = temp("bench");
-    let map = s(&bench.join("maps/random-32-32-20.map"));
-    let scen = s(&bench.join("scens/random-32-32-20-random-1.scen"));
+    let map = s(&bench_path("maps/random-32-32-20.map"));
+    let scen = s(&bench_path("scens/random-32-32-20-random-1.scen"));
     let out = s(&dir.join("out.txt"));
     mapf(&["solve", "-m", &map, "-a", &scen, "-k", "50", "-o", &out]).expect(0, &["solved: 50 agents"]);
     mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &out]).expect(0, &["valid: 50 agents"]);

@@ -18,7 +18,6 @@
 //! mapf-cli --test regression`) and review them; CI runs with `CI=true`, which writes none.
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::reference::ExactSolver;
 use ecbs_serial::{Ecbs, EcbsConfig};
 use lowlevel::{ImproveConfig, Improving};
 use mapf_core::validate::validate;
@@ -28,6 +27,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
+use test_support::reference::ExactSolver;
 
 /// High-level expansion cap of every run: nothing depends on the clock.
 const CAP: u64 = 1_000;

@@ -21,7 +21,6 @@
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
-use ecbs_serial::reference::ExactSolver;
 use ecbs_serial::{Ecbs, EcbsConfig, Expander, Problem};
 use mapf_core::generate::{random_instance, random_map};
 use mapf_core::validate::validate;
@@ -33,6 +32,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use test_support::bench_path;
+use test_support::reference::ExactSolver;
 
 /// A run still going after this long counts as a hang.
 const SAFETY_DEADLINE: Duration = Duration::from_secs(60);
@@ -398,13 +399,9 @@ fn run_and_watch_rss(mut cmd: std::process::Command) -> (std::process::ExitStatu
 
 #[test]
 fn peak_rss_stays_under_the_cli_memory_limit_on_a_large_instance() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks");
     let (map, scen) =
-        (dir.join("maps/warehouse-20-40-10-2-2.map"), dir.join("scens/warehouse-20-40-10-2-2-10000agents-1.scen"));
-    if !map.is_file() || !scen.is_file() || !Path::new("/proc/self/status").exists() {
-        eprintln!("skipped: needs ../shared/benchmarks (warehouse-20-40-10-2-2) and /proc");
-        return;
-    }
+        (bench_path("maps/warehouse-20-40-10-2-2.map"), bench_path("scens/warehouse-20-40-10-2-2-10000agents-1.scen"));
+    assert!(Path::new("/proc/self/status").exists(), "this test reads the peak RSS from /proc, which is missing");
     // 4000 agents: the distance tables alone are 296 MiB. Each limit stops the search
     // (exit 5) at a different stage: before the tables, in the root, in the search.
     for (algo, limit_mb) in [("ecbs", 250), ("ecbs", 450), ("dp-ecbs", 500), ("pb-ecbs", 500)] {
@@ -421,17 +418,11 @@ fn peak_rss_stays_under_the_cli_memory_limit_on_a_large_instance() {
     }
 }
 
-/// random-32-32-20 with 400 agents from the shared benchmarks, or a generated instance
-/// like it when they are absent: too hard for any solver here to finish in 0.5 s.
+/// random-32-32-20 with 400 agents (the vendored scenario): too hard for any solver
+/// here to finish in 0.5 s.
 fn hard_instance() -> Instance {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks");
-    let (map, scen) = (dir.join("maps/random-32-32-20.map"), dir.join("scens/random-32-32-20-random-1.scen"));
-    if map.is_file() && scen.is_file() {
-        mapf_core::movingai::load_instance(&map, &scen, 400).expect("the benchmark instance loads")
-    } else {
-        eprintln!("benchmark folder {} is absent: using a generated 32x32 instance", dir.display());
-        dense_instance(400)
-    }
+    let (map, scen) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
+    mapf_core::movingai::load_instance(&map, &scen, 400).expect("the benchmark instance loads")
 }
 
 /// The `p`-th percentile (nearest rank) of sorted `v`.

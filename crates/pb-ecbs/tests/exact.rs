@@ -6,13 +6,13 @@
 //! tiny instances exercise it. Expansion caps only, never the clock.
 
 use ecbs_serial::EcbsConfig;
-use ecbs_serial::reference::ExactSolver;
 use mapf_core::validate::validate;
-use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, SolveReport, Solver};
+use mapf_core::{Budget, Cell, Limit, Outcome, SolveReport, Solver};
 use pb_ecbs::{PbConfig, PbEcbs};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
-use std::sync::Arc;
+use test_support::reference::ExactSolver;
+use test_support::tiny::{Case, cases};
 
 /// High-level expansion cap of every PB-ECBS run on a solvable instance, and the
 /// smaller one on an infeasible instance (ECBS cannot prove it, so it runs to the cap).
@@ -22,60 +22,6 @@ const CASES: u32 = 500;
 /// The largest share of w = 2 runs on solvable instances allowed to hit [`CAP`] (CBS
 /// splitting is exponential on a few 3-agent shuffles; see ecbs-serial's properties).
 const MAX_CAPPED_SHARE: f64 = 0.03;
-
-#[derive(Clone)]
-struct Case {
-    width: u32,
-    height: u32,
-    free: Vec<bool>,
-    agents: Vec<((u32, u32), (u32, u32))>,
-}
-
-impl std::fmt::Debug for Case {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "{}x{} grid:", self.width, self.height)?;
-        for y in 0..self.height {
-            let row: String =
-                (0..self.width).map(|x| if self.free[(y * self.width + x) as usize] { '.' } else { '@' }).collect();
-            writeln!(f, "  {row}")?;
-        }
-        for (a, (s, g)) in self.agents.iter().enumerate() {
-            writeln!(f, "  agent {a}: {s:?} -> {g:?}")?;
-        }
-        Ok(())
-    }
-}
-
-impl Case {
-    fn instance(&self) -> Instance {
-        let grid = Arc::new(Grid::from_mask(self.width, self.height, &self.free));
-        let (s, g): (Vec<_>, Vec<_>) = self.agents.iter().copied().unzip();
-        Instance::from_coords("tiny", "tiny.map", grid, &s, &g).expect("valid endpoints")
-    }
-}
-
-/// Up to 5x5 grids, mostly free, with 1 to 3 agents on distinct free cells (any cells,
-/// so some instances are infeasible).
-fn cases() -> impl Strategy<Value = Case> {
-    (1u32..=5, 1u32..=5)
-        .prop_flat_map(|(w, h)| {
-            (Just((w, h)), proptest::collection::vec(proptest::bool::weighted(0.8), (w * h) as usize))
-        })
-        .prop_filter_map("too few free cells", |((w, h), free)| {
-            let cells: Vec<(u32, u32)> = (0..w * h).filter(|&i| free[i as usize]).map(|i| (i % w, i / w)).collect();
-            (cells.len() >= 2).then_some((w, h, free, cells))
-        })
-        .prop_flat_map(|(w, h, free, cells)| {
-            let k = 1..=cells.len().min(3);
-            (Just((w, h, free)), k, Just(cells.clone()).prop_shuffle(), Just(cells).prop_shuffle())
-        })
-        .prop_map(|((width, height, free), k, s, g)| Case {
-            width,
-            height,
-            free,
-            agents: s[..k].iter().copied().zip(g[..k].iter().copied()).collect(),
-        })
-}
 
 fn pb(w: f64, threads: usize, batch: usize) -> PbEcbs {
     PbEcbs::new(PbConfig {
@@ -157,7 +103,7 @@ fn check_case(case: &Case, tally: &mut Tally) -> Result<(), TestCaseError> {
 fn tiny_instances_against_the_exact_solver() {
     let mut runner = TestRunner::new(Config { cases: CASES, failure_persistence: None, ..Config::default() });
     let tally = std::cell::RefCell::new(Tally::default());
-    runner.run(&cases(), |case| check_case(&case, &mut tally.borrow_mut())).unwrap();
+    runner.run(&cases(1..=5, 0.8, 1..=3, false), |case| check_case(&case, &mut tally.borrow_mut())).unwrap();
     let t = tally.into_inner();
     eprintln!("{t:?}");
     assert!(t.phase_runs > CASES as u64, "the bypass phase should run often: {t:?}");

@@ -1,40 +1,26 @@
 //! PB-ECBS as a solver (design.md sections 1-4): with the phase off it is exactly
 //! serial ECBS (the same loop); with it on, at 1 thread it is as valid and as bounded as
 //! serial ECBS with bypass, every thread count gives the same result, budgets end runs
-//! cleanly, and real MovingAI instances are solved (skipped when the data is absent).
+//! cleanly, and real MovingAI instances are solved (the vendored `data/benchmarks/`; a
+//! missing file fails the test).
 //! Expansion caps only, never the clock.
 
 use ecbs_serial::{Ecbs, EcbsConfig};
 use mapf_core::generate::{random_instance, random_map};
 use mapf_core::movingai::load_instance;
-use mapf_core::validate::validate;
 use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, SolveReport, Solver, Status};
 use pb_ecbs::{DEFAULT_GREED, PbConfig, PbEcbs, RootOrder};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
-use std::path::PathBuf;
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use test_support::{bench_path, check_solved, full_bench_path};
 
 const CAP: u64 = 3_000;
 
 fn config(w: f64, threads: usize) -> PbConfig {
     PbConfig { ecbs: EcbsConfig { w, ..PbConfig::default().ecbs }, threads, alpha: 1, batch: 4, ..PbConfig::default() }
-}
-
-/// Checks a solved report: a valid plan, the reported SOC, `LB <= SOC <= w * LB`.
-fn check_solved(inst: &Instance, w: f64, r: &SolveReport) -> Result<(u64, u64), String> {
-    let Outcome::Solved(sol) = &r.outcome else { return Err(format!("not solved: {:?}", r.outcome)) };
-    let v = validate(inst, sol);
-    if !v.is_empty() {
-        return Err(format!("{} violations, first {}", v.len(), v[0]));
-    }
-    let soc = sol.soc(&inst.goals).ok_or("paths do not end on their goals")?;
-    let lb = r.stats.lb.ok_or("no LB")?;
-    if r.stats.soc != Some(soc) || lb > soc || soc as f64 > w * lb as f64 + 1e-9 {
-        return Err(format!("SOC {soc} (stats {:?}), LB {lb}, w {w}", r.stats.soc));
-    }
-    Ok((soc, lb))
 }
 
 /// What two runs must agree on: status, SOC, LB, expansions and the paths.
@@ -225,20 +211,15 @@ fn unreachable_goal_is_infeasible() {
     assert!(matches!(r.outcome, Outcome::Infeasible(_)), "{:?}", r.outcome);
 }
 
-fn benchmarks() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks"))
-}
-
 /// The first `k` agents of a MovingAI scenario with w = 2 at 1 and 2 threads: solved,
 /// valid, within the bound, and the same result on both.
 fn movingai(map: &str, scen: &str, k: usize) {
-    let dir = benchmarks();
-    let (m, s) = (dir.join(format!("maps/{map}.map")), dir.join(format!("scens/{scen}.scen")));
-    if !m.is_file() || !s.is_file() {
-        eprintln!("skipped: {} or {} is absent", m.display(), s.display());
-        return;
-    }
-    let inst = load_instance(&m, &s, k).unwrap_or_else(|e| panic!("{e}"));
+    let (m, s) = (bench_path(&format!("maps/{map}.map")), bench_path(&format!("scens/{scen}.scen")));
+    solve_movingai(&m, &s, k);
+}
+
+fn solve_movingai(m: &Path, s: &Path, k: usize) {
+    let inst = load_instance(m, s, k).unwrap_or_else(|e| panic!("{e}"));
     let budget = Budget::unlimited().with_expansions(CAP);
     let default = |threads| PbConfig { threads, ..PbConfig::default() };
     let mut solver = PbEcbs::new(default(1));
@@ -260,7 +241,11 @@ fn warehouse_10_20_10_2_1_with_200_agents() {
     movingai("warehouse-10-20-10-2-1", "warehouse-10-20-10-2-1-random-1", 200);
 }
 
+/// den312d is a game map, which the repository does not ship: this one runs with
+/// `MAPF_BENCHMARKS` set to the full MovingAI set and `--ignored`.
 #[test]
+#[ignore = "needs the full MovingAI set: set MAPF_BENCHMARKS and pass --ignored"]
 fn den312d_with_150_agents() {
-    movingai("den312d", "den312d-random-1", 150);
+    let (m, s) = (full_bench_path("maps/den312d.map"), full_bench_path("scens/den312d-random-1.scen"));
+    solve_movingai(&m, &s, 150);
 }

@@ -1,4 +1,4 @@
-//! An exact reference solver for tiny instances (design.md section 1): the test oracle
+//! An exact reference solver for tiny instances (docs/design.md section 1): the test oracle
 //! that property and regression tests compare ECBS against. It shares no code with ECBS
 //! or the low level; it only uses the `mapf-core` vocabulary.
 //!
