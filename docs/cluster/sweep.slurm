@@ -15,4 +15,4 @@ OUT=${OUT:-$REPO/target/sweeps/$EXPERIMENT}
 # The shard comes from SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT; a shard that was
 # cut short resumes when resubmitted (sbatch --array=7 ...).
 exec "$REPO/target/release/xtask" sweep run "$EXPERIMENT" --out "$OUT" \
-    --bench-dir "${BENCH_DIR:-$REPO/../shared/benchmarks}"
+    --bench-dir "${MAPF_BENCHMARKS:-$REPO/data/benchmarks}"

@@ -53,16 +53,23 @@ pub fn repo_root() -> PathBuf {
     xtask.parent().unwrap_or(xtask).to_path_buf()
 }
 
-/// The benchmark folder: `given`, or `<root>/../shared/benchmarks` (design.md section 7).
+/// The environment variable naming the benchmark folder when `--bench-dir` is not given
+/// (for instance the full MovingAI set).
+pub const BENCH_DIR_VAR: &str = "MAPF_BENCHMARKS";
+
+/// The benchmark folder: `given` (`--bench-dir`), else `$MAPF_BENCHMARKS`, else the
+/// files vendored in `<root>/data/benchmarks` (data/benchmarks/README.md).
 pub fn bench_dir(given: Option<&Path>) -> Result<PathBuf> {
-    let dir = match given {
-        Some(d) => d.to_path_buf(),
-        None => repo_root().join("..").join("shared").join("benchmarks"),
+    let from_env = std::env::var_os(BENCH_DIR_VAR).filter(|v| !v.is_empty()).map(PathBuf::from);
+    let (dir, how) = match (given, from_env) {
+        (Some(d), _) => (d.to_path_buf(), "--bench-dir"),
+        (None, Some(d)) => (d, BENCH_DIR_VAR),
+        (None, None) => (repo_root().join("data").join("benchmarks"), "the default, data/benchmarks"),
     };
     if !dir.join("maps").is_dir() || !dir.join("scens").is_dir() {
         bail!(
-            "benchmark data not found: {} should hold the MovingAI maps/ and scens/ folders \
-             (design.md section 7); pass --bench-dir DIR to use another folder",
+            "benchmark data not found: {} ({how}) should hold the MovingAI maps/ and scens/ folders; \
+             pass --bench-dir DIR or set {BENCH_DIR_VAR}=DIR to use another folder, such as the full MovingAI set",
             dir.display()
         );
     }
