@@ -23,7 +23,7 @@ const SEED: u64 = 11;
 
 /// The warehouse map from the benchmark folder, or a generated stand-in.
 fn map() -> (String, Grid) {
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks/maps/warehouse-20-40-10-2-2.map");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/benchmarks/maps/warehouse-20-40-10-2-2.map");
     if let Ok(grid) = mapf_core::movingai::read_map(&file) {
         return ("warehouse".into(), grid);
     }

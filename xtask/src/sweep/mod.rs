@@ -62,7 +62,7 @@ struct RunArgs {
     /// `JOB_COMPLETIONS` when set, else the whole list.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
-    /// The benchmark data (default: `<repo>/../shared/benchmarks`).
+    /// The benchmark data (default: `$MAPF_BENCHMARKS`, else `data/benchmarks`).
     #[arg(long, value_name = "DIR")]
     bench_dir: Option<PathBuf>,
     /// Print what would run and exit.
