@@ -9,7 +9,8 @@ use anyhow::{Context, Result, bail};
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::{ImproveConfig, Improving, threshold_of};
+use improve::{ImproveConfig, Improving};
+use lowlevel::threshold_of;
 use mapf_core::{Budget, Instance, Solver, Stats, generate, movingai, validate};
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use serde::{Deserialize, Serialize};
@@ -65,7 +66,7 @@ pub struct ConfigArgs {
     /// solver's default).
     #[arg(long)]
     pub ll_cap: Option<u64>,
-    /// Seconds of improvement after the search (`lowlevel::Improving`; 0 = none).
+    /// Seconds of improvement after the search (`improve::Improving`; 0 = none).
     #[arg(long, default_value_t = 0.0)]
     pub improve: f64,
 }

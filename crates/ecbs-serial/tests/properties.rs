@@ -14,7 +14,7 @@
 //! on the instances found so far. [`bypass_keeps_soc_within_w_times_lb`] pins instances
 //! on which ECBS with bypass returned SOC > w * LB.
 //! [`improving_keeps_plans_valid_bounded_and_never_worse`] checks the improvement after
-//! the search (`lowlevel::Improving`) on ECBS's plans.
+//! the search (`improve::Improving`) on ECBS's plans.
 
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
 use ecbs_serial::reference::{ExactSolver, MAX_AGENTS};
@@ -502,14 +502,14 @@ struct ImproveTally {
     to_opt: u64,
 }
 
-/// `lowlevel::Improving` around ECBS with w = 2 (a fixed number of replanning attempts,
+/// `improve::Improving` around ECBS with w = 2 (a fixed number of replanning attempts,
 /// no clock), on one thread and on three (groups replanned in parallel rounds): on tiny
 /// grids against the exact solver and on the larger grids, every improved plan is
 /// valid, never costs more than ECBS's own, keeps `SOC <= w * LB` with ECBS's LB, costs
 /// at least OPT, and two runs agree.
 #[test]
 fn improving_keeps_plans_valid_bounded_and_never_worse() {
-    use lowlevel::{ImproveConfig, Improving};
+    use improve::{ImproveConfig, Improving};
     let config =
         EcbsConfig { w: 2.0, bypass: true, ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP), ..EcbsConfig::default() };
     let improving = |threads: usize| Improving {

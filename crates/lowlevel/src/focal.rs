@@ -494,7 +494,7 @@ impl FocalSearch {
 
 /// The visited-table key of state `(cell, t)`.
 #[inline]
-pub(crate) fn state_key(cell: Cell, t: u32) -> u64 {
+pub fn state_key(cell: Cell, t: u32) -> u64 {
     (t as u64) << 32 | cell.0 as u64
 }
 

@@ -6,7 +6,7 @@ use crate::exit::{CliResult, Failure};
 use clap::ValueEnum;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::{ImproveConfig, Improving};
+use improve::{ImproveConfig, Improving};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use std::time::Duration;

@@ -20,7 +20,7 @@
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::reference::ExactSolver;
 use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::{ImproveConfig, Improving};
+use improve::{ImproveConfig, Improving};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Outcome, SolveReport, Solver, position};
 use pb_ecbs::{PbConfig, PbEcbs};

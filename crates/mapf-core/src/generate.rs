@@ -39,7 +39,7 @@ fn rng(seed: u64) -> ChaCha8Rng {
 }
 
 /// A uniform integer in `0..n`, without modulo bias (also the improvement's picks in
-/// `lowlevel::improve`).
+/// `improve::replan`).
 ///
 /// # Panics
 /// If `n == 0`.

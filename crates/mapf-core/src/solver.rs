@@ -262,7 +262,7 @@ pub struct Stats {
     pub improve: Option<ImproveFigures>,
 }
 
-/// The improvement after the search (`lowlevel::improve`): `soc` is the improved SOC.
+/// The improvement after the search (the `improve` crate): `soc` is the improved SOC.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ImproveFigures {
     /// The search's SOC.

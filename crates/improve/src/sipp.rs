@@ -13,15 +13,15 @@
 //! other way. Arrivals are earliest per state, so A* on them (with a consistent
 //! heuristic: the distance, raised to the goal's first free time) finds a shortest path.
 
-use crate::dist::{DistTable, UNREACHABLE};
 use crate::reserve::{Reservations, Safe};
+use lowlevel::{DistTable, UNREACHABLE};
 use mapf_core::{Cell, Grid};
 
 const NONE: u32 = u32::MAX;
 
 /// A search gives up once it holds more than this many nodes per expansion allowed
 /// (each expansion makes one per safe interval a neighbour can be reached in, usually
-/// one or two), so that its memory stays within [`crate::improve::estimated_bytes`].
+/// one or two), so that its memory stays within [`crate::estimated_bytes`].
 pub const NODES_PER_EXPANSION: u64 = 8;
 
 #[derive(Clone, Copy, Debug)]

@@ -3,11 +3,11 @@
 //! reference SIPP's arrivals are held to (`reserve`'s brute-force and long-horizon
 //! tests).
 
-use crate::dist::{DistTable, UNREACHABLE};
-use crate::focal::state_key;
 use crate::reserve::{DENSE_STATES, NOBODY, Reservations, Safe};
 use crate::sipp::Buckets;
 use hashbrown::HashMap;
+use lowlevel::focal::state_key;
+use lowlevel::{DistTable, UNREACHABLE};
 use mapf_core::{Cell, Grid};
 
 #[derive(Clone, Copy, Debug)]

@@ -1,0 +1,370 @@
+//! The replanning loop of the improvement after the search (large-neighbourhood
+//! replanning, in the manner of MAPF-LNS, Li et al. 2021): take a few agents out, plan
+//! them again one after another, each on a shortest path that collides with nobody left
+//! in the plan (safe-interval search, [`Sipp`](crate::sipp::Sipp)), keep the new paths
+//! when their costs sum to less, and put the old ones back otherwise. The plan stays
+//! valid after every step and its SOC never rises, so a bound `SOC <= w * LB` proven by
+//! the search still holds.
+//!
+//! First every delayed agent is tried alone, most delayed first. Then, until the limits
+//! or until many groups in a row lowered nothing ([`STALE_TRIES_PER_AGENT`]), groups: a
+//! delayed agent, picked at random, with (by a coin toss) the agents standing on one of
+//! its shortest paths when it would pass, planned in a random order, or the agents that
+//! cross its goal after it could be there, planned after it.
+//!
+//! On more than one thread the groups are replanned in rounds ([`crate::round`]):
+//! disjoint groups in parallel against the plan as the round began, committed in order.
+
+use crate::reserve::Reservations;
+use crate::round::{Fate, Round, tally};
+use lowlevel::DistTable;
+use mapf_core::generate::below;
+use mapf_core::{Budget, Cell, Grid, ImproveFigures};
+use rand_chacha::ChaCha8Rng;
+use rand_core::SeedableRng;
+
+/// Expansions (safe intervals) one replanning search may spend: cheaper paths for single
+/// agents mostly need long searches.
+// Measured on PB-ECBS's plan for 4000 warehouse agents, 12 s on 2 threads: 5000,
+// 10,000, 20,000 and 40,000 end at SOC / LB 1.0237, 1.0230, 1.0217 and 1.0216, 80,000
+// no better.
+pub const SEARCH_EXPANSIONS: u64 = 40_000;
+
+/// The default group size ([`ImproveConfig::group`]).
+pub const DEFAULT_GROUP: usize = 8;
+
+/// The improvement ends early after `STALE_TRIES_PER_AGENT * agents + 1000` groups in a
+/// row that lowered nothing.
+pub const STALE_TRIES_PER_AGENT: u64 = 20;
+
+/// When to stop improving (whichever comes first; at least one should be set).
+#[derive(Clone, Debug, Default)]
+pub struct Limits {
+    /// Its deadline and cancel flag (Ctrl-C) are checked before every attempt.
+    pub budget: Budget,
+    /// Replanning attempts (single agents and groups alike).
+    pub max_tries: Option<u64>,
+}
+
+impl Limits {
+    pub(crate) fn reached(&self, tries: u64) -> bool {
+        self.room(tries) == 0
+    }
+
+    /// How many more attempts may start after `tries` (none once the time is up).
+    fn room(&self, tries: u64) -> usize {
+        if self.budget.check_time().is_err() {
+            return 0;
+        }
+        self.max_tries.map_or(usize::MAX, |m| m.saturating_sub(tries).min(usize::MAX as u64) as usize)
+    }
+}
+
+/// The instance data an improvement reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Setting<'a> {
+    pub grid: &'a Grid,
+    pub dist: &'a [DistTable],
+    pub starts: &'a [Cell],
+    pub goals: &'a [Cell],
+}
+
+pub(crate) fn cost(path: &[Cell]) -> u64 {
+    (path.len() - 1) as u64
+}
+
+/// How [`improve`] replans.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Replanning {
+    /// The most agents replanned together (at least 1).
+    pub group: usize,
+    /// Threads (at least 1): on N > 1, rounds of `16 N` groups replanned at once (see
+    /// [`Round`]).
+    pub threads: usize,
+    pub seed: u64,
+}
+
+/// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
+/// place. Returns what it did; `soc_before` is the plan's SOC as given.
+///
+/// The plan depends on `how` and the limits, not on how the threads are scheduled:
+/// with a limit on attempts, runs with the same `how` repeat exactly. (`expanded` may
+/// vary a little: a failing search's time limit depends on the longest path its
+/// thread's table has held.) If the OS refuses the threads, it runs on one.
+pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
+    let threads = how.threads.max(1);
+    if threads > 1
+        && let Ok(pool) =
+            rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("improve-{i}")).build()
+    {
+        return pool.install(|| improve_with(s, paths, Replanning { threads, ..how }, limits));
+    }
+    // One thread (or the OS refused more): the same rounds, one group each.
+    improve_with(s, paths, Replanning { threads: 1, ..how }, limits)
+}
+
+fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
+    let Replanning { group, threads, seed } = how;
+    let n = paths.len();
+    // Room for paths up to twice the longest one in the dense part.
+    let longest = paths.iter().map(|p| p.len()).max().unwrap_or(0);
+    let mut table = Reservations::new(s.grid.num_cells(), 2 * longest + 16);
+    for (a, p) in paths.iter().enumerate() {
+        table.insert(a as u32, p);
+    }
+    let mut report = ImproveFigures {
+        soc_before: paths.iter().map(|p| cost(p)).sum(),
+        threads: threads as u64,
+        ..ImproveFigures::default()
+    };
+    let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
+    let mut round = Round::new(table, threads);
+    let per_round = round.size();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let delayed = |paths: &[Vec<Cell>]| -> Vec<usize> { (0..n).filter(|&a| cost(&paths[a]) > lb[a]).collect() };
+
+    let mut order = delayed(paths);
+    order.sort_by_key(|&a| (std::cmp::Reverse(cost(&paths[a]) - lb[a]), a));
+    for chunk in order.chunks(per_round) {
+        let room = limits.room(report.tried);
+        if room == 0 {
+            break;
+        }
+        round.groups.clear();
+        round.groups.extend(chunk.iter().take(room).map(|&a| vec![a]));
+        report.tried += round.groups.len() as u64;
+        for fate in round.run(s, paths, &lb) {
+            tally(&mut report, fate);
+        }
+    }
+    // Groups tried since one was last kept: past `stale_after` the plan is taken as
+    // settled and the improvement ends before its limits.
+    let (mut stale, stale_after) = (0u64, STALE_TRIES_PER_AGENT * n as u64 + 1000);
+    let mut taken: Vec<usize> = Vec::with_capacity(per_round * group);
+    'groups: while group > 1 && stale < stale_after {
+        let candidates = delayed(paths);
+        if candidates.is_empty() {
+            break;
+        }
+        // A batch of groups between two looks at who is delayed.
+        let mut batch = 0;
+        while batch < 64 {
+            let room = limits.room(report.tried).min(per_round);
+            if room == 0 {
+                break 'groups;
+            }
+            // Groups of one round share no agent.
+            round.groups.clear();
+            taken.clear();
+            for _ in 0..room {
+                let a = candidates[below(&mut rng, candidates.len())];
+                if taken.contains(&a) {
+                    continue;
+                }
+                let mut members = vec![a];
+                let table = round.table();
+                // The agent first, then those who pass its goal after it could be there.
+                let first = if below(&mut rng, 2) == 0 && passers(s, a, table, group, &taken, &mut members) {
+                    1
+                } else {
+                    members.truncate(1);
+                    blockers(s, a, table, &mut rng, group, &taken, &mut members);
+                    0
+                };
+                for i in (first + 1..members.len()).rev() {
+                    members.swap(i, first + below(&mut rng, i + 1 - first));
+                }
+                taken.extend_from_slice(&members);
+                round.groups.push(members);
+            }
+            batch += room;
+            report.tried += round.groups.len() as u64;
+            for fate in round.run(s, paths, &lb) {
+                tally(&mut report, fate);
+                if fate == Fate::Kept {
+                    stale = 0;
+                } else {
+                    stale += 1;
+                }
+            }
+        }
+    }
+    report.expanded = round.expanded();
+    report
+}
+
+/// Adds to `members` (up to `size`) the agents found on one of `a`'s shortest paths
+/// from its start (a random one), at the times `a` would be there or one step later,
+/// leaving out those in `taken`.
+fn blockers(
+    s: Setting<'_>,
+    a: usize,
+    table: &Reservations,
+    rng: &mut ChaCha8Rng,
+    size: usize,
+    taken: &[usize],
+    members: &mut Vec<usize>,
+) {
+    let (goal, dist) = (s.goals[a], &s.dist[a]);
+    let (mut c, mut t) = (s.starts[a], 0u32);
+    let mut closer = Vec::with_capacity(4);
+    while members.len() < size {
+        for dt in 0..2 {
+            if let Some(x) = table.occupant(c, t + dt)
+                && members.len() < size
+                && !members.contains(&(x as usize))
+                && !taken.contains(&(x as usize))
+            {
+                members.push(x as usize);
+            }
+        }
+        if c == goal {
+            break;
+        }
+        let d = dist.get(c);
+        closer.clear();
+        closer.extend(s.grid.neighbors(c).filter(|&m| dist.get(m) < d));
+        c = closer[below(rng, closer.len())];
+        t += 1;
+    }
+}
+
+/// Adds to `members` (up to `size`) the agents other than `a` that stand on `a`'s goal
+/// at or after the time `a` could first be there, the latest first, leaving out those
+/// in `taken`.
+/// Returns whether it found any.
+fn passers(
+    s: Setting<'_>,
+    a: usize,
+    table: &Reservations,
+    size: usize,
+    taken: &[usize],
+    members: &mut Vec<usize>,
+) -> bool {
+    let goal = s.goals[a];
+    let Some(last) = table.last_pass(goal) else { return false };
+    // The latest first: only with those out of the way can `a` arrive any earlier.
+    for t in (s.dist[a].get(s.starts[a])..=last).rev() {
+        if members.len() >= size {
+            break;
+        }
+        if let Some(x) = table.occupant(goal, t).map(|x| x as usize)
+            && !members.contains(&x)
+            && !taken.contains(&x)
+        {
+            members.push(x);
+        }
+    }
+    members.len() > 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reserve::Safe;
+    use mapf_core::{Instance, Solution};
+    use std::sync::Arc;
+
+    /// A valid plan on a random `side` x `side` map: agents planned one after another
+    /// with the space-time A* (`astar`; those that find no path within a generous limit are left
+    /// out), each after waiting a random while at its start so that there is something to
+    /// improve.
+    fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
+        use mapf_core::generate::{random_agents, random_map};
+        let grid = random_map(side, side, 0.2, seed).unwrap();
+        let (starts, goals) = random_agents(&grid, agents, seed).unwrap();
+        let dist = lowlevel::build_all(&grid, &goals);
+        let mut table = Reservations::new(grid.num_cells(), 64);
+        let mut search = crate::astar::ShortestSafe::new();
+        let (mut s, mut g, mut paths) = (Vec::new(), Vec::new(), Vec::new());
+        for a in 0..agents {
+            let Safe::Path(p) = search.search(&grid, &dist[a], (starts[a], goals[a]), &table, 400, 1_000_000) else {
+                continue;
+            };
+            let wait = (a as u64 * 7 + seed) % 5;
+            let mut delayed = vec![p[0]; wait as usize];
+            delayed.extend_from_slice(&p);
+            if !table.admits(&delayed) {
+                delayed = p;
+            }
+            table.insert(paths.len() as u32, &delayed);
+            s.push(starts[a]);
+            g.push(goals[a]);
+            paths.push(delayed);
+        }
+        let inst = Instance::new("t", "t.map", Arc::new(grid), s, g).unwrap();
+        (inst, paths)
+    }
+
+    #[test]
+    fn passers_of_a_goal_come_latest_first() {
+        // Agent 0 waits at (0,0) until agents 1 and 2 have crossed its goal (2,0), at
+        // t = 2 and t = 3, and arrives at t = 5 (distance 2).
+        let grid = Arc::new(Grid::from_ascii(".....\n....."));
+        let c = |x, y| grid.cell_at(x, y).unwrap();
+        let plan = [
+            vec![c(0, 0), c(0, 0), c(0, 0), c(0, 0), c(1, 0), c(2, 0)],
+            vec![c(4, 0), c(3, 0), c(2, 0), c(1, 0), c(1, 1)],
+            vec![c(4, 1), c(3, 1), c(3, 0), c(2, 0), c(2, 1)],
+        ];
+        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
+        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
+        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
+        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.to_vec())).is_empty());
+        let mut table = Reservations::new(grid.num_cells(), 8);
+        for (a, p) in plan.iter().enumerate() {
+            table.insert(a as u32, p);
+        }
+        let dist = lowlevel::build_all(&grid, &inst.goals);
+        let s = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+        let found = |size: usize, taken: &[usize]| {
+            let mut members = vec![0];
+            let any = passers(s, 0, &table, size, taken, &mut members);
+            (any, members)
+        };
+        assert_eq!(found(8, &[]), (true, vec![0, 2, 1]));
+        assert_eq!(found(2, &[]), (true, vec![0, 2]));
+        assert_eq!(found(8, &[2]), (true, vec![0, 1]), "a member of another group of the round");
+        assert_eq!(found(8, &[1, 2]), (false, vec![0]));
+        let mut members = vec![1];
+        assert!(!passers(s, 1, &table, 8, &[], &mut members), "nobody crosses (1,1)");
+    }
+
+    #[test]
+    fn parallel_rounds_keep_plans_valid_and_repeat_exactly() {
+        let mut clashes = 0;
+        for seed in 0..6 {
+            let (inst, plan) = random_plan(14, 50, seed);
+            let n = inst.num_agents();
+            // Every agent's start is free at t = 0 in the plan (the plan is valid).
+            assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.clone())).is_empty());
+            let before: u64 = plan.iter().map(|p| cost(p)).sum();
+            let dist = lowlevel::build_all(&inst.grid, &inst.goals);
+            let setting = Setting { grid: &inst.grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+            let limits = Limits { max_tries: Some(300), ..Limits::default() };
+            for threads in [1, 2, 3] {
+                let run = || {
+                    let mut paths = plan.clone();
+                    let figures = improve(setting, &mut paths, Replanning { group: 4, threads, seed }, &limits);
+                    (paths, figures)
+                };
+                let (paths, figures) = run();
+                let (again, _) = run();
+                assert_eq!(paths, again, "seed {seed}, {threads} threads: two runs differ");
+                let violations = mapf_core::validate::validate(&inst, &Solution::new(paths.clone()));
+                assert!(violations.is_empty(), "seed {seed}, {threads} threads: {violations:?}");
+                let after: u64 = paths.iter().map(|p| cost(p)).sum();
+                assert!(after < before, "seed {seed}, {threads} threads, {n} agents: SOC {before} -> {after}");
+                assert_eq!((figures.soc_before, figures.threads), (before, threads as u64));
+                assert!(figures.tried <= 300 && figures.kept + figures.clashed <= figures.tried);
+                if threads == 1 {
+                    assert_eq!(figures.clashed, 0, "one thread plans every group against the last commit");
+                }
+                clashes += figures.clashed;
+            }
+        }
+        // Groups of one round meet often enough on these maps for the commit check to
+        // have refused some: the test sees it work.
+        assert!(clashes > 0, "no group clashed with another of its round");
+    }
+}
