@@ -12,8 +12,8 @@ mod worker;
 
 use bound::{Finish, Shared};
 use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Kept, Problem};
-use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Problem};
+use mapf_core::{Budget, HandoffSlot, Instance, Outcome, SolveReport, Solver, Stats};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -93,12 +93,12 @@ impl Default for DpConfig {
 #[derive(Clone, Debug, Default)]
 pub struct DpEcbs {
     pub config: DpConfig,
-    kept: Kept,
+    handoff: HandoffSlot,
 }
 
 impl DpEcbs {
     pub fn new(config: DpConfig) -> DpEcbs {
-        DpEcbs { config, kept: Kept::default() }
+        DpEcbs { config, handoff: HandoffSlot::default() }
     }
 }
 
@@ -107,12 +107,8 @@ impl Solver for DpEcbs {
         "dp-ecbs".into()
     }
 
-    fn keep_handoff(&mut self, keep: bool) {
-        self.kept.keep(keep);
-    }
-
-    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
-        self.kept.take()
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        Some(&mut self.handoff)
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
@@ -121,14 +117,14 @@ impl Solver for DpEcbs {
         let threads = cfg.threads.max(1);
         let mut stats =
             Stats { solver: self.name(), agents: instance.num_agents(), w: cfg.ecbs.w, threads, ..Stats::default() };
-        self.kept.after_run(None);
+        self.handoff.clear();
         let outcome = match precheck(instance, cfg.ecbs.w, budget) {
             Some(o) => o,
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
-                self.kept.after_run(Some(&problem));
+                self.handoff.offer(|| problem.handoff());
                 let shared = Shared::new(threads);
                 let rule = cfg.distribution;
                 let mut expanders: Vec<Expander> = (0..threads)

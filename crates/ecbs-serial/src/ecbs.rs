@@ -3,11 +3,11 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{Expander, Expansion, Kept, Problem};
+use crate::expand::{Expander, Expansion, Problem};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{Budget, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop};
+use mapf_core::{Budget, HandoffSlot, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -54,12 +54,12 @@ impl Default for EcbsConfig {
 #[derive(Clone, Debug, Default)]
 pub struct Ecbs {
     pub config: EcbsConfig,
-    kept: Kept,
+    handoff: HandoffSlot,
 }
 
 impl Ecbs {
     pub fn new(config: EcbsConfig) -> Ecbs {
-        Ecbs { config, kept: Kept::default() }
+        Ecbs { config, handoff: HandoffSlot::default() }
     }
 }
 
@@ -100,12 +100,8 @@ impl Solver for Ecbs {
         "ecbs".into()
     }
 
-    fn keep_handoff(&mut self, keep: bool) {
-        self.kept.keep(keep);
-    }
-
-    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
-        self.kept.take()
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        Some(&mut self.handoff)
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
@@ -117,14 +113,14 @@ impl Solver for Ecbs {
             threads: 1,
             ..Stats::default()
         };
-        self.kept.after_run(None);
+        self.handoff.clear();
         let outcome = match precheck(instance, self.config.w, budget) {
             Some(o) => o,
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
                 stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
-                self.kept.after_run(Some(&problem));
+                self.handoff.offer(|| problem.handoff());
                 let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
                 ex.choice = self.config.choice;
                 let o = run(&mut ex, budget, &mut stats);

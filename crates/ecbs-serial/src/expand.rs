@@ -11,14 +11,14 @@ use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use lowlevel::{
     Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of,
 };
-use mapf_core::{Budget, Cell, Instance, Stop};
+use mapf_core::{Budget, Cell, Handoff, Instance, Stop};
 use std::sync::Arc;
 
 /// Read-only data every thread shares: the instance and the distance tables.
 #[derive(Debug)]
 pub struct Problem {
     pub instance: Instance,
-    /// One table per agent's goal, shared (a solver may hand them on: [`Kept`]).
+    /// One table per agent's goal, shared (a solver may hand them on: [`Problem::handoff`]).
     pub dist: Arc<Vec<DistTable>>,
     pub w: f64,
     /// [`lowlevel::Query::greed`] of every low-level search (0 unless
@@ -52,36 +52,14 @@ impl Problem {
         self.fixed_bytes
     }
 
+    /// The distance tables, for the step after the search ([`mapf_core::Solver::take_handoff`]).
+    pub fn handoff(&self) -> Handoff {
+        Handoff { tables: self.dist.clone() }
+    }
+
     /// [`Problem::fixed_bytes`] of `instance`, known before the tables are built.
     pub fn estimated_fixed_bytes(instance: &Instance) -> u64 {
         lowlevel::table_bytes(instance.grid.num_cells()) as u64 * instance.num_agents() as u64
-    }
-}
-
-/// What a solver of the ECBS family keeps for the step after a run
-/// ([`mapf_core::Solver::keep_handoff`]): the run's distance tables, when asked to.
-#[derive(Clone, Debug, Default)]
-pub struct Kept {
-    keep: bool,
-    tables: Option<Arc<Vec<DistTable>>>,
-}
-
-impl Kept {
-    pub fn keep(&mut self, keep: bool) {
-        self.keep = keep;
-        if !keep {
-            self.tables = None;
-        }
-    }
-
-    /// Records the run's tables: with `None` as a run starts (so that a run that builds
-    /// none hands over nothing stale), then with the run's `problem` once it is built.
-    pub fn after_run(&mut self, problem: Option<&Problem>) {
-        self.tables = if self.keep { problem.map(|p| p.dist.clone()) } else { None };
-    }
-
-    pub fn take(&mut self) -> Option<mapf_core::Handoff> {
-        self.tables.take().map(|t| t as mapf_core::Handoff)
     }
 }
 

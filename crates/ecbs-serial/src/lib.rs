@@ -11,6 +11,6 @@ pub mod reference;
 
 pub use conflict::{Conflict, ConflictKind};
 pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
-pub use expand::{Expander, Expansion, Join, Kept, Problem};
+pub use expand::{Expander, Expansion, Join, Problem};
 pub use node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 pub use queue::FocalQueue;

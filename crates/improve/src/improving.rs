@@ -138,7 +138,7 @@ impl<S: Solver> Solver for Improving<S> {
         };
         // The tables count against the improvement's time when they are built here.
         let mut paths = solution.clone().trimmed(&instance.goals).paths;
-        let handed = handed.and_then(|h| h.downcast::<Vec<DistTable>>().ok()).filter(|d| fits(d, instance));
+        let handed = handed.map(|h| h.tables).filter(|d| fits(d, instance));
         let reused_tables = handed.is_some();
         let tables = match handed {
             Some(dist) => Some(dist),
@@ -244,12 +244,13 @@ mod tests {
         let config = ImproveConfig { time: Duration::ZERO, max_tries: Some(10), ..Default::default() };
         let own = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited());
         assert!(!own.stats.improve.as_ref().unwrap().reused_tables, "Fixed hands nothing over");
-        let good: Handoff = Arc::new(lowlevel::build_all(&inst.grid, &inst.goals));
+        let handoff = |goals: &[Cell]| Handoff { tables: Arc::new(lowlevel::build_all(&inst.grid, goals)) };
+        let good = handoff(&inst.goals);
         // the goals the other way round: tables of the right size but not these goals'
-        let swapped: Handoff = Arc::new(lowlevel::build_all(&inst.grid, &[inst.goals[1], inst.goals[0]]));
-        let short: Handoff = Arc::new(lowlevel::build_all(&inst.grid, &inst.goals[..1]));
-        let other: Handoff = Arc::new(String::from("not tables"));
-        for (tables, fits) in [(good, true), (swapped, false), (short, false), (other, false)] {
+        let swapped = handoff(&[inst.goals[1], inst.goals[0]]);
+        let short = handoff(&inst.goals[..1]);
+        let none = handoff(&[]);
+        for (tables, fits) in [(good, true), (swapped, false), (short, false), (none.clone(), false)] {
             let inner = Handing { plan: sol.clone(), tables, keep: false, asks: Vec::new() };
             let mut run = Improving { inner, config: config.clone() };
             let r = run.solve(&inst, &Budget::unlimited());
@@ -260,7 +261,7 @@ mod tests {
             assert_eq!(run.inner.asks, [true, false], "kept for the run only");
         }
         // no improvement asked for: nothing is kept
-        let inner = Handing { plan: sol, tables: Arc::new(()), keep: false, asks: Vec::new() };
+        let inner = Handing { plan: sol, tables: none, keep: false, asks: Vec::new() };
         let mut off = Improving { inner, config: ImproveConfig { time: Duration::ZERO, ..Default::default() } };
         off.solve(&inst, &Budget::unlimited());
         assert_eq!(off.inner.asks, [false, false]);

@@ -367,7 +367,7 @@ fn the_ecbs_family_hands_its_tables_over_only_when_asked() {
             assert!(handed.is_none(), "{}", entry.name);
             continue;
         }
-        let tables = handed.and_then(|h| h.downcast::<Vec<DistTable>>().ok()).expect(entry.name);
+        let tables = handed.expect(entry.name).tables;
         assert_eq!(tables.len(), inst.num_agents(), "{}", entry.name);
         for (a, t) in tables.iter().enumerate() {
             let own = DistTable::bfs(&inst.grid, inst.goals[a]);

@@ -1,9 +1,11 @@
 //! The MAPF vocabulary (design.md section 1): grid, MovingAI files, instances and their
-//! generators, paths and solutions, the independent validator, solution files, and the
-//! `Solver` trait with its `Budget`, `Outcome` and `Stats`.
+//! generators, a goal's BFS distance table, paths and solutions, the independent
+//! validator, solution files, and the `Solver` trait with its `Budget`, `Outcome`,
+//! `Stats` and `Handoff`.
 //!
 //! This crate has no threads, no command-line parsing and no solver.
 
+pub mod dist;
 pub mod generate;
 pub mod grid;
 pub mod instance;
@@ -17,5 +19,5 @@ pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
 pub use solution::{Path, Solution, arrival_time, position};
 pub use solver::{
-    Budget, Handoff, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
+    Budget, Handoff, HandoffSlot, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
 };

@@ -2,6 +2,7 @@
 //! that bounds a run, the [`Outcome`] that says what happened, and serializable
 //! [`Stats`] (style.md: results say what happened; limits are one value).
 
+use crate::dist::DistTable;
 use crate::instance::Instance;
 use crate::solution::Solution;
 use serde::{Deserialize, Serialize};
@@ -16,22 +17,72 @@ pub trait Solver {
     /// Solves `instance` within `budget`.
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport;
 
+    /// Where the solver keeps what a run hands to the step after it ([`Handoff`]), if it
+    /// ever hands anything over (by default it does not). A solver that does returns its
+    /// slot here and fills it with [`HandoffSlot::offer`]; `keep_handoff` and
+    /// `take_handoff` then work through it.
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        None
+    }
+
     /// Asks the solver to keep, after each run from now on, what a step after it on the
     /// same instance may reuse ([`Handoff`]); `false` stops that and drops what is kept.
-    /// By default nothing is ever kept.
-    fn keep_handoff(&mut self, _keep: bool) {}
+    fn keep_handoff(&mut self, keep: bool) {
+        if let Some(slot) = self.handoff_slot() {
+            slot.keep(keep);
+        }
+    }
 
     /// What the last run kept for the next step, taken (`None`: nothing kept).
     fn take_handoff(&mut self) -> Option<Handoff> {
-        None
+        self.handoff_slot()?.take()
     }
 }
 
-/// What a finished run hands to a step after it on the same instance, opaque here: the
-/// ECBS family hand over their per-goal distance tables (`Vec<lowlevel::DistTable>`,
-/// in goal order), which the improvement after the search would otherwise build again.
-/// The step downcasts it and checks that it fits.
-pub type Handoff = std::sync::Arc<dyn std::any::Any + Send + Sync>;
+/// What a finished run hands to a step after it on the same instance: the ECBS family
+/// hand over their per-goal distance tables, which the improvement after the search would
+/// otherwise build again. The step checks that they fit before it uses them.
+#[derive(Clone, Debug)]
+pub struct Handoff {
+    /// One table per agent, in agent (goal) order.
+    pub tables: Arc<Vec<DistTable>>,
+}
+
+/// A solver's [`Handoff`] between a run and the step after it: filled only while the
+/// step asks for it ([`Solver::keep_handoff`]), and taken once.
+#[derive(Clone, Debug, Default)]
+pub struct HandoffSlot {
+    keep: bool,
+    kept: Option<Handoff>,
+}
+
+impl HandoffSlot {
+    /// Keep what runs hand over from now on (`false`: stop, and drop what is kept).
+    pub fn keep(&mut self, keep: bool) {
+        self.keep = keep;
+        if !keep {
+            self.kept = None;
+        }
+    }
+
+    /// Drops what an earlier run kept: called as a run starts, so that a run that hands
+    /// nothing over leaves nothing stale.
+    pub fn clear(&mut self) {
+        self.kept = None;
+    }
+
+    /// Keeps what `handoff` makes, if asked to (it is not called otherwise).
+    pub fn offer(&mut self, handoff: impl FnOnce() -> Handoff) {
+        if self.keep {
+            self.kept = Some(handoff());
+        }
+    }
+
+    /// What was kept, taken.
+    pub fn take(&mut self) -> Option<Handoff> {
+        self.kept.take()
+    }
+}
 
 impl<S: Solver + ?Sized> Solver for Box<S> {
     fn name(&self) -> String {
@@ -40,6 +91,10 @@ impl<S: Solver + ?Sized> Solver for Box<S> {
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         (**self).solve(instance, budget)
+    }
+
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        (**self).handoff_slot()
     }
 
     fn keep_handoff(&mut self, keep: bool) {

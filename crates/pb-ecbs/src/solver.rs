@@ -5,8 +5,8 @@
 
 use crate::bypass::{ParallelBypass, PbCounters, PhaseParams};
 use ecbs_serial::ecbs::{precheck, run_with};
-use ecbs_serial::{EcbsConfig, Expander, Kept, Problem};
-use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver, Stats};
+use ecbs_serial::{EcbsConfig, Expander, Problem};
+use mapf_core::{Budget, HandoffSlot, Instance, Limit, Outcome, SolveReport, Solver, Stats};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
@@ -142,12 +142,12 @@ impl PbConfig {
 pub struct PbEcbs {
     pub config: PbConfig,
     last: Option<PbCounters>,
-    kept: Kept,
+    handoff: HandoffSlot,
 }
 
 impl PbEcbs {
     pub fn new(config: PbConfig) -> PbEcbs {
-        PbEcbs { config, last: None, kept: Kept::default() }
+        PbEcbs { config, last: None, handoff: HandoffSlot::default() }
     }
 
     /// The parallel bypass counters of the last run (`None` before the first run or when
@@ -162,12 +162,8 @@ impl Solver for PbEcbs {
         "pb-ecbs".into()
     }
 
-    fn keep_handoff(&mut self, keep: bool) {
-        self.kept.keep(keep);
-    }
-
-    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
-        self.kept.take()
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        Some(&mut self.handoff)
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
@@ -181,7 +177,7 @@ impl Solver for PbEcbs {
             ..Stats::default()
         };
         self.last = None;
-        self.kept.after_run(None);
+        self.handoff.clear();
         let outcome = match precheck(instance, self.config.ecbs.w, budget) {
             Some(o) => o,
             None => match rayon::ThreadPoolBuilder::new()
@@ -208,7 +204,7 @@ impl PbEcbs {
         // The distance tables are built with rayon, so on this pool's threads.
         let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w).with_greed(c.ecbs.ll_greed));
         stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
-        self.kept.after_run(Some(&problem));
+        self.handoff.offer(|| problem.handoff());
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
         ex.choice = c.ecbs.choice;
         if threads > 1 {
