@@ -13,7 +13,7 @@ mod worker;
 use bound::{Finish, Shared};
 use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
 use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Problem};
-use mapf_core::{Budget, HandoffSlot, Instance, Outcome, SolveReport, Solver, Stats};
+use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver, Stats};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -123,7 +123,7 @@ impl Solver for DpEcbs {
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
-                stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
+                stats.phase_ms.distances = Some(t.elapsed().as_secs_f64() * 1e3);
                 self.handoff.offer(|| problem.handoff());
                 let shared = Shared::new(threads);
                 let rule = cfg.distribution;
@@ -148,7 +148,7 @@ impl Solver for DpEcbs {
                 let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
                 if let Some(root) = roots.into_iter().flatten().next() {
                     stats.root_conflicts = root.conflicts;
-                    stats.phase_ms.insert("root".into(), root.ms);
+                    stats.phase_ms.root = Some(root.ms);
                 }
                 for ex in &expanders {
                     let ll = ex.ll_counters();
@@ -169,8 +169,8 @@ impl Solver for DpEcbs {
                         Outcome::Solved(sol)
                     }
                     Some(Finish::Stopped(s)) => s.into(),
-                    Some(Finish::Exhausted) => Outcome::Infeasible("the search space is exhausted".into()),
-                    Some(Finish::NoRoot) => Outcome::Infeasible("an agent has no path at the root".into()),
+                    Some(Finish::Exhausted) => Outcome::Infeasible(Infeasibility::Exhausted),
+                    Some(Finish::NoRoot) => Outcome::Infeasible(Infeasibility::NoRootPath),
                     None => unreachable!("every worker ends only after a finish is recorded"),
                 }
             }

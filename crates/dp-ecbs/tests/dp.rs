@@ -51,7 +51,7 @@ fn one_thread_equals_serial_ecbs() {
             assert_eq!(r.stats.hl_generated, serial.stats.hl_generated, "{}", inst.name);
             assert_eq!(r.stats.ll_expanded, serial.stats.ll_expanded, "{}", inst.name);
             assert_eq!(r.stats.root_conflicts, serial.stats.root_conflicts, "{}", inst.name);
-            assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
+            assert!(r.stats.phase_ms.root.is_some(), "{}: the root's time is reported", inst.name);
             assert_eq!(r.outcome.solution(), serial.outcome.solution(), "{}", inst.name);
         }
         compared += 1;
@@ -76,7 +76,7 @@ fn parallel_runs_solve_and_stay_in_bound() {
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
                 assert_eq!(r.stats.per_thread.len(), threads);
-                assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
+                assert!(r.stats.phase_ms.root.is_some(), "{}: the root's time is reported", inst.name);
                 let sum: u64 = r.stats.per_thread.iter().map(|t| t.expanded).sum();
                 assert_eq!(sum, r.stats.hl_expanded);
                 let sent: u64 = r.stats.per_thread.iter().map(|t| t.sent).sum();

@@ -7,7 +7,9 @@ use crate::expand::{Expander, Expansion, Problem};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{Budget, HandoffSlot, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop};
+use mapf_core::{
+    Budget, HandoffSlot, Infeasibility, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop,
+};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -67,14 +69,8 @@ impl Ecbs {
 /// budget that the distance tables alone would fill ends the run here, before they are
 /// built.
 pub fn precheck(instance: &Instance, w: f64, budget: &Budget) -> Option<Outcome> {
-    let bad = instance.unreachable_agents();
-    if !bad.is_empty() {
-        let shown: Vec<String> = bad.iter().take(10).map(|a| a.to_string()).collect();
-        let more = if bad.len() > 10 { format!(" and {} more", bad.len() - 10) } else { String::new() };
-        return Some(Outcome::Infeasible(format!(
-            "goal not reachable from start for agent(s) {}{more}",
-            shown.join(", ")
-        )));
+    if let Some(why) = Infeasibility::unreachable(instance) {
+        return Some(Outcome::Infeasible(why));
     }
     debug_assert!(w >= 1.0 && w.is_finite(), "w is checked by the caller");
     if budget.max_memory_bytes.is_some_and(|cap| Problem::estimated_fixed_bytes(instance) >= cap) {
@@ -119,7 +115,7 @@ impl Solver for Ecbs {
             None => {
                 let t = Instant::now();
                 let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
-                stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
+                stats.phase_ms.distances = Some(t.elapsed().as_secs_f64() * 1e3);
                 self.handoff.offer(|| problem.handoff());
                 let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
                 ex.choice = self.config.choice;
@@ -187,9 +183,9 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
     let root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
         Ok(r) => r,
         Err(Failure::Stopped(s)) => return s.into(),
-        Err(Failure::NoPath) => return Outcome::Infeasible("an agent has no path at the root".into()),
+        Err(Failure::NoPath) => return Outcome::Infeasible(Infeasibility::NoRootPath),
     };
-    stats.phase_ms.insert("root".into(), t.elapsed().as_secs_f64() * 1e3);
+    stats.phase_ms.root = Some(t.elapsed().as_secs_f64() * 1e3);
     stats.root_conflicts = root.conflicts.len() as u64;
     let mut queue: FocalQueue<HlNode> = FocalQueue::new();
     let mut bytes = root.bytes();
@@ -197,7 +193,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
     queue.push_node(root);
     let stop = loop {
         let Some(lb_min) = queue.lb_min() else {
-            break Outcome::Infeasible("the search space is exhausted".into());
+            break Outcome::Infeasible(Infeasibility::Exhausted);
         };
         if let Err(s) = budget.check_held(ex.counters.expanded, || ex.held_bytes() + hook.bytes() + bytes) {
             break s.into();

@@ -54,7 +54,7 @@
 //! The state space has at most `25^3 * 2^3 = 125_000` states; each state is expanded at
 //! most once, with at most `5^3` joint steps.
 
-use mapf_core::{Budget, Cell, Grid, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats};
+use mapf_core::{Budget, Cell, Grid, Infeasibility, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats};
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
 use std::time::Instant;
@@ -94,10 +94,8 @@ impl Solver for ExactSolver {
         let started = Instant::now();
         let mut stats =
             Stats { solver: self.name(), agents: instance.num_agents(), w: 1.0, threads: 1, ..Stats::default() };
-        let unreachable = instance.unreachable_agents();
-        let outcome = if !unreachable.is_empty() {
-            let list: Vec<String> = unreachable.iter().map(|a| a.to_string()).collect();
-            Outcome::Infeasible(format!("goal not reachable from start for agent(s) {}", list.join(", ")))
+        let outcome = if let Some(why) = Infeasibility::unreachable(instance) {
+            Outcome::Infeasible(why)
         } else if !ExactSolver::accepts(instance) {
             Outcome::ResourceLimit(Limit::Expansions)
         } else {
@@ -112,10 +110,7 @@ impl Solver for ExactSolver {
                     stats.lb = stats.soc;
                     Outcome::Solved(solution)
                 }
-                Ok(None) => Outcome::Infeasible(format!(
-                    "no collision-free joint plan reaches the goals ({} joint states explored)",
-                    search.expanded
-                )),
+                Ok(None) => Outcome::Infeasible(Infeasibility::NoJointPlan { explored: search.expanded }),
                 Err(stop) => stop.into(),
             }
         };
@@ -401,7 +396,7 @@ mod tests {
         check("....", &[((0, 0), (3, 0)), ((3, 0), (0, 0))], None);
         let r = check(".@.", &[((0, 0), (2, 0))], None);
         let Outcome::Infeasible(reason) = r.outcome else { unreachable!() };
-        assert!(reason.contains("agent(s) 0"), "{reason}");
+        assert!(reason.to_string().contains("agent(s) 0"), "{reason}");
     }
 
     #[test]

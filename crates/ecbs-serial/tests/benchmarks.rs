@@ -38,7 +38,7 @@ fn check(map: &str, scen: &str, k: usize) {
     let (soc, lb) = (sol.soc(&inst.goals).unwrap(), s.lb.expect("a solved run has a lower bound"));
     assert_eq!(s.soc, Some(soc));
     assert!(lb <= soc && soc <= 2 * lb, "{}: SOC {soc}, LB {lb}", inst.name);
-    let root_ms = s.phase_ms.get("root").copied().expect("the root's time is reported");
+    let root_ms = s.phase_ms.root.expect("the root's time is reported");
     assert!((0.0..=s.runtime_ms).contains(&root_ms), "{}: root {root_ms} ms of {} ms", inst.name, s.runtime_ms);
     eprintln!("{}: SOC {soc}, LB {lb}, {} HL expansions, {} LL expansions", inst.name, s.hl_expanded, s.ll_expanded);
 }

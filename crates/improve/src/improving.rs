@@ -92,7 +92,7 @@ impl Default for ImproveConfig {
 /// A solver followed by [`improve`] on its solution, under the inner solver's name. The
 /// search's LB is kept, so the reported `SOC <= w * LB` still holds; the stats'
 /// `runtime_ms` includes the improvement, whose own time (distance tables included) is
-/// `phase_ms["improve"]`. The improvement stops at its own time, the budget's deadline
+/// `phase_ms.improve`. The improvement stops at its own time, the budget's deadline
 /// and cancel flag, and is skipped (`stats.improve` stays `None`) when
 /// [`estimated_bytes`] exceeds the budget's memory cap.
 #[derive(Debug)]
@@ -157,7 +157,7 @@ impl<S: Solver> Solver for Improving<S> {
         stats.soc = improved.soc(&instance.goals);
         stats.makespan = improved.makespan(&instance.goals);
         stats.improve = Some(figures);
-        stats.phase_ms.insert("improve".into(), t.elapsed().as_secs_f64() * 1e3);
+        stats.phase_ms.improve = Some(t.elapsed().as_secs_f64() * 1e3);
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
         report.outcome = Outcome::Solved(improved);
         report
@@ -208,7 +208,7 @@ mod tests {
         assert_eq!(r.stats.lb, Some(4), "the LB is the search's");
         let figures = r.stats.improve.as_ref().unwrap();
         assert_eq!((figures.soc_before, figures.kept), (9, 2));
-        assert!(r.stats.phase_ms.contains_key("improve"));
+        assert!(r.stats.phase_ms.improve.is_some());
     }
 
     /// A fixed plan that hands over `tables` when asked to keep them, and logs the asks.

@@ -153,7 +153,7 @@ struct StatsFile<'a> {
     seed: u64,
     time_limit_s: f64,
     /// Why an infeasible instance has no solution.
-    reason: Option<&'a str>,
+    reason: Option<String>,
 }
 
 pub fn run(args: &SolveArgs) -> CliResult<Code> {
@@ -223,7 +223,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         say("note: --improve skipped: its tables would not fit the memory limit".into());
     }
     if let (Some(imp), Some(soc)) = (&stats.improve, stats.soc) {
-        let ms = stats.phase_ms.get("improve").copied().unwrap_or(0.0);
+        let ms = stats.phase_ms.improve.unwrap_or(0.0);
         // Cheaper groups that met a group committed before them in a parallel round.
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
@@ -240,7 +240,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     let reason = match outcome {
         Outcome::Infeasible(why) => {
             say(format!("infeasible: {why}"));
-            Some(why.as_str())
+            Some(why.to_string())
         }
         _ => None,
     };

@@ -207,7 +207,9 @@ fn judge(
             }
         }
         Outcome::ResourceLimit(Limit::Expansions) => counts.capped += 1,
-        Outcome::Infeasible(why) if case.infeasible && why.contains("not reachable") => counts.infeasible += 1,
+        Outcome::Infeasible(why) if case.infeasible && why.to_string().contains("not reachable") => {
+            counts.infeasible += 1
+        }
         Outcome::Infeasible(why) => {
             counts.exhausted += 1;
             if opt != Some(None) {
@@ -373,7 +375,7 @@ fn a_budget_the_distance_tables_would_fill_ends_before_they_are_built() {
         let report = solver.solve(&instance, &limits);
         assert!(matches!(report.outcome, Outcome::ResourceLimit(Limit::Memory)), "{name}: {:?}", report.outcome);
         assert_eq!(report.stats.hl_expanded + report.stats.ll_expanded, 0, "{name}: searched");
-        assert!(!report.stats.phase_ms.contains_key("distances"), "{name}: built the tables");
+        assert!(report.stats.phase_ms.distances.is_none(), "{name}: built the tables");
     }
 }
 

@@ -19,5 +19,6 @@ pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
 pub use solution::{Path, Solution, arrival_time, position};
 pub use solver::{
-    Budget, Handoff, HandoffSlot, ImproveFigures, Limit, Outcome, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
+    Budget, Handoff, HandoffSlot, ImproveFigures, Infeasibility, Limit, Outcome, PbFigures, PhaseTimes, SolveReport,
+    Solver, Stats, Status, Stop, ThreadStats,
 };

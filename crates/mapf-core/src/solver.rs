@@ -121,11 +121,59 @@ pub enum Outcome {
     /// The deadline passed first.
     Timeout,
     /// The instance has no solution (the reason names the agents or the proof).
-    Infeasible(String),
+    Infeasible(Infeasibility),
     /// An expansion cap or the memory budget was reached.
     ResourceLimit(Limit),
     /// The cancel flag was raised (Ctrl-C in the CLI).
     Interrupted,
+}
+
+/// Why an instance has no solution. `Display` gives the text the CLI prints.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Infeasibility {
+    /// These agents' goals lie in another connected component than their starts
+    /// (agent indices, ascending; at least one).
+    Unreachable { agents: Vec<usize> },
+    /// The root could not be built: an agent has no path even without constraints.
+    NoRootPath,
+    /// Every high-level node was expanded without a solution.
+    Exhausted,
+    /// An exhaustive search of joint states found no plan, after expanding `explored`.
+    NoJointPlan { explored: u64 },
+}
+
+/// How many agents [`Infeasibility::Unreachable`] names before it says how many more.
+const NAMED_AGENTS: usize = 10;
+
+impl std::fmt::Display for Infeasibility {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Infeasibility::Unreachable { agents } => {
+                f.write_str("goal not reachable from start for agent(s) ")?;
+                for (i, a) in agents.iter().take(NAMED_AGENTS).enumerate() {
+                    write!(f, "{}{a}", if i > 0 { ", " } else { "" })?;
+                }
+                if agents.len() > NAMED_AGENTS {
+                    write!(f, " and {} more", agents.len() - NAMED_AGENTS)?;
+                }
+                Ok(())
+            }
+            Infeasibility::NoRootPath => f.write_str("an agent has no path at the root"),
+            Infeasibility::Exhausted => f.write_str("the search space is exhausted"),
+            Infeasibility::NoJointPlan { explored } => {
+                write!(f, "no collision-free joint plan reaches the goals ({explored} joint states explored)")
+            }
+        }
+    }
+}
+
+impl Infeasibility {
+    /// [`Infeasibility::Unreachable`] for `instance`'s agents whose goals their starts
+    /// cannot reach, if there are any.
+    pub fn unreachable(instance: &Instance) -> Option<Infeasibility> {
+        let agents = instance.unreachable_agents();
+        (!agents.is_empty()).then_some(Infeasibility::Unreachable { agents })
+    }
 }
 
 /// Which resource ran out.
@@ -309,12 +357,73 @@ pub struct Stats {
     pub peak_nodes: u64,
     /// The most estimated bytes of high-level nodes held at once.
     pub peak_node_bytes: u64,
-    /// Wall-clock time spent per phase (e.g. `distances`, `bypass`, `counting`), in ms.
-    pub phase_ms: std::collections::BTreeMap<String, f64>,
+    /// Wall-clock time spent per phase, in ms.
+    pub phase_ms: PhaseTimes,
     pub per_thread: Vec<ThreadStats>,
     /// What the improvement after the search did (runs with one only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub improve: Option<ImproveFigures>,
+    /// What PB-ECBS's parallel phase did (its runs only, once the search has started).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pb: Option<PbFigures>,
+}
+
+/// Wall-clock time of each phase a run went through, in ms (`None`: the run had no such
+/// phase). In JSON an object with one key per phase it had, as the names here.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PhaseTimes {
+    /// PB-ECBS: the parallel bypass rounds (searches and acceptance).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bypass: Option<f64>,
+    /// PB-ECBS: the serial part of `bypass`, the acceptance checks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bypass_accept: Option<f64>,
+    /// PB-ECBS: the parallel conflict recounts after the rounds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub counting: Option<f64>,
+    /// Building the distance tables.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distances: Option<f64>,
+    /// The improvement after the search, its distance tables included when it built them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub improve: Option<f64>,
+    /// Building the root node.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root: Option<f64>,
+}
+
+/// What PB-ECBS's parallel bypass phase did in one run.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PbFigures {
+    /// Popped nodes on which the phase ran (conflicts `>= alpha`).
+    pub phases: u64,
+    /// Bypass rounds over all phases.
+    pub rounds: u64,
+    /// Low-level searches started by the phase.
+    pub searches: u64,
+    /// Candidate paths adopted.
+    pub accepted: u64,
+    /// Candidates rejected because the node would exceed `floor(w * LB_min)` or the path
+    /// `floor(w * lbs[a])`.
+    pub over_bound: u64,
+    /// Candidates rejected because the agent's conflicts would not fall (or no path).
+    pub not_better: u64,
+    /// Node conflicts resolved by the phase (before minus after, summed).
+    pub conflicts_resolved: u64,
+    /// Searches and adoptions of the first phase (the root's, if it has `>= alpha`
+    /// conflicts).
+    pub first_phase_searches: u64,
+    pub first_phase_accepted: u64,
+    /// Low-level searches and expansions of the root (built in parallel batches).
+    pub root_searches: u64,
+    pub root_ll_expanded: u64,
+    /// Low-level expansions of the phase's searches (the parallel part).
+    pub bypass_ll_expanded: u64,
+    /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier
+    /// phase adopted too few of its candidates (`PbConfig::min_yield`).
+    #[serde(default)]
+    pub skipped: u64,
 }
 
 /// The improvement after the search (the `improve` crate): `soc` is the improved SOC.
@@ -363,6 +472,33 @@ mod tests {
         assert_eq!(b.check_time(), Ok(()));
         flag.store(true, Ordering::Relaxed);
         assert_eq!(b.check_time(), Err(Stop::Cancelled));
+    }
+
+    #[test]
+    fn infeasibility_reads_as_before() {
+        let few = Infeasibility::Unreachable { agents: vec![0, 3] };
+        assert_eq!(few.to_string(), "goal not reachable from start for agent(s) 0, 3");
+        let many = Infeasibility::Unreachable { agents: (0..12).collect() };
+        assert_eq!(
+            many.to_string(),
+            "goal not reachable from start for agent(s) 0, 1, 2, 3, 4, 5, 6, 7, 8, 9 and 2 more"
+        );
+        assert_eq!(Infeasibility::NoRootPath.to_string(), "an agent has no path at the root");
+        assert_eq!(Infeasibility::Exhausted.to_string(), "the search space is exhausted");
+        assert_eq!(
+            Infeasibility::NoJointPlan { explored: 7 }.to_string(),
+            "no collision-free joint plan reaches the goals (7 joint states explored)"
+        );
+    }
+
+    #[test]
+    fn phase_times_read_and_write_as_the_map_they_were() {
+        let t = PhaseTimes { distances: Some(1.5), root: Some(2.0), ..PhaseTimes::default() };
+        assert_eq!(serde_json::to_string(&t).unwrap(), r#"{"distances":1.5,"root":2.0}"#);
+        let old = r#"{"bypass":1.0,"bypass_accept":0.5,"counting":2.0,"distances":3.0,"improve":4.0,"root":5.0}"#;
+        let back: PhaseTimes = serde_json::from_str(old).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), old);
+        assert_eq!(serde_json::from_str::<PhaseTimes>("{}").unwrap(), PhaseTimes::default());
     }
 
     #[test]

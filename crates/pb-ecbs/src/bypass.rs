@@ -17,44 +17,10 @@ use lowlevel::{
     Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches,
     threshold_of,
 };
-use mapf_core::{Budget, Cell, Stop};
+use mapf_core::{Budget, Cell, PbFigures, Stop};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// What the parallel bypass phase did in one run.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PbCounters {
-    /// Popped nodes on which the phase ran (conflicts `>= alpha`).
-    pub phases: u64,
-    /// Bypass rounds over all phases.
-    pub rounds: u64,
-    /// Low-level searches started by the phase.
-    pub searches: u64,
-    /// Candidate paths adopted.
-    pub accepted: u64,
-    /// Candidates rejected because the node would exceed `floor(w * LB_min)` or the path
-    /// `floor(w * lbs[a])`.
-    pub over_bound: u64,
-    /// Candidates rejected because the agent's conflicts would not fall (or no path).
-    pub not_better: u64,
-    /// Node conflicts resolved by the phase (before minus after, summed).
-    pub conflicts_resolved: u64,
-    /// Searches and adoptions of the first phase (the root's, if it has `>= alpha`
-    /// conflicts).
-    pub first_phase_searches: u64,
-    pub first_phase_accepted: u64,
-    /// Low-level searches and expansions of the root (built in parallel batches).
-    pub root_searches: u64,
-    pub root_ll_expanded: u64,
-    /// Low-level expansions of the phase's searches (the parallel part).
-    pub bypass_ll_expanded: u64,
-    /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier
-    /// phase adopted too few of its candidates (`PbConfig::min_yield`).
-    #[serde(default)]
-    pub skipped: u64,
-}
 
 /// A candidate path and its conflicts with the agents not picked in its round.
 #[derive(Debug)]
@@ -160,7 +126,7 @@ pub struct ParallelBypass {
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
-    pub counters: PbCounters,
+    pub counters: PbFigures,
     pub bypass_time: Duration,
     pub counting_time: Duration,
     /// The serial part of `bypass_time`: the acceptance checks.
@@ -188,7 +154,7 @@ impl ParallelBypass {
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
             resolved_in_round: 0,
-            counters: PbCounters::default(),
+            counters: PbFigures::default(),
             bypass_time: Duration::ZERO,
             counting_time: Duration::ZERO,
             accept_time: Duration::ZERO,

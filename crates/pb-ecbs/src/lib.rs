@@ -47,7 +47,6 @@ pub mod count;
 pub mod select;
 pub mod solver;
 
-pub use bypass::PbCounters;
 pub use solver::{
     DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP,
     DEFAULT_ROOT_ORDER, PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,

@@ -3,7 +3,7 @@
 //! as its `BeforeExpand` step, all inside a rayon pool of `threads` threads that the run
 //! owns.
 
-use crate::bypass::{ParallelBypass, PbCounters, PhaseParams};
+use crate::bypass::{ParallelBypass, PhaseParams};
 use ecbs_serial::ecbs::{precheck, run_with};
 use ecbs_serial::{EcbsConfig, Expander, Problem};
 use mapf_core::{Budget, HandoffSlot, Instance, Limit, Outcome, SolveReport, Solver, Stats};
@@ -137,23 +137,16 @@ impl PbConfig {
     }
 }
 
-/// PB-ECBS. After a run, [`PbEcbs::last_counters`] tells what the parallel phase did.
+/// PB-ECBS. A run's `stats.pb` tells what the parallel phase did.
 #[derive(Clone, Debug, Default)]
 pub struct PbEcbs {
     pub config: PbConfig,
-    last: Option<PbCounters>,
     handoff: HandoffSlot,
 }
 
 impl PbEcbs {
     pub fn new(config: PbConfig) -> PbEcbs {
-        PbEcbs { config, last: None, handoff: HandoffSlot::default() }
-    }
-
-    /// The parallel bypass counters of the last run (`None` before the first run or when
-    /// the run ended before the search started).
-    pub fn last_counters(&self) -> Option<&PbCounters> {
-        self.last.as_ref()
+        PbEcbs { config, handoff: HandoffSlot::default() }
     }
 }
 
@@ -176,7 +169,6 @@ impl Solver for PbEcbs {
             threads,
             ..Stats::default()
         };
-        self.last = None;
         self.handoff.clear();
         let outcome = match precheck(instance, self.config.ecbs.w, budget) {
             Some(o) => o,
@@ -203,7 +195,7 @@ impl PbEcbs {
         let t = Instant::now();
         // The distance tables are built with rayon, so on this pool's threads.
         let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w).with_greed(c.ecbs.ll_greed));
-        stats.phase_ms.insert("distances".into(), ms(t.elapsed()));
+        stats.phase_ms.distances = Some(ms(t.elapsed()));
         self.handoff.offer(|| problem.handoff());
         let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
         ex.choice = c.ecbs.choice;
@@ -233,10 +225,10 @@ impl PbEcbs {
         stats.hl_expanded = ex.counters.expanded;
         stats.hl_generated = ex.counters.generated;
         stats.bypasses = ex.counters.bypasses;
-        stats.phase_ms.insert("bypass".into(), ms(hook.bypass_time));
-        stats.phase_ms.insert("bypass_accept".into(), ms(hook.accept_time));
-        stats.phase_ms.insert("counting".into(), ms(hook.counting_time));
-        self.last = Some(hook.counters.clone());
+        stats.phase_ms.bypass = Some(ms(hook.bypass_time));
+        stats.phase_ms.bypass_accept = Some(ms(hook.accept_time));
+        stats.phase_ms.counting = Some(ms(hook.counting_time));
+        stats.pb = Some(hook.counters.clone());
         outcome
     }
 }

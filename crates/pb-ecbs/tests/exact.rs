@@ -117,7 +117,7 @@ fn check_case(case: &Case, tally: &mut Tally) -> Result<(), TestCaseError> {
         for batch in [1, 3] {
             let mut solver = pb(w, 1, batch);
             let r = solver.solve(&inst, &budget);
-            let c = solver.last_counters().cloned().unwrap_or_default();
+            let c = r.stats.pb.clone().unwrap_or_default();
             tally.phase_runs += u64::from(c.phases > 0);
             tally.adopted += c.accepted;
             for threads in [2, 3] {

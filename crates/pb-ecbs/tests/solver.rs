@@ -132,7 +132,7 @@ fn one_thread_is_as_valid_and_bounded_as_serial_ecbs_and_threads_agree() {
                 let mut one = PbEcbs::new(config(w, 1));
                 let r = one.solve(&inst, &budget);
                 let (mut both, mut pb_only, mut serial_only, mut adopted) = tally.get();
-                adopted += one.last_counters().map_or(0, |c| c.accepted);
+                adopted += r.stats.pb.as_ref().map_or(0, |c| c.accepted);
                 for threads in [2, 3] {
                     let other = PbEcbs::new(config(w, threads)).solve(&inst, &budget);
                     prop_assert_eq!(key(&other), key(&r), "w {}: {} threads differ from 1", w, threads);
@@ -180,7 +180,7 @@ fn phases_stop_once_they_stop_paying() {
                 if r.outcome.solution().is_some() {
                     check_solved(&inst, 2.0, &r).map_err(|e| TestCaseError::fail(format!("{min_yield}: {e}")))?;
                 }
-                let Some(c) = pb.last_counters() else { continue };
+                let Some(c) = &r.stats.pb else { continue };
                 let (mut strict, mut skipped) = seen.get();
                 if min_yield == 0.0 {
                     prop_assert_eq!(c.skipped, 0);
@@ -212,8 +212,9 @@ fn budgets_end_runs_cleanly() {
     let r = PbEcbs::new(config(2.0, 2)).solve(&inst, &Budget::unlimited().with_expansions(1000));
     check_solved(&inst, 2.0, &r).unwrap();
     assert_eq!((r.stats.solver.as_str(), r.stats.threads), ("pb-ecbs", 2));
-    for phase in ["distances", "bypass", "counting"] {
-        assert!(r.stats.phase_ms.contains_key(phase), "phase_ms lacks {phase}: {:?}", r.stats.phase_ms);
+    let p = r.stats.phase_ms;
+    for (phase, ms) in [("distances", p.distances), ("bypass", p.bypass), ("counting", p.counting)] {
+        assert!(ms.is_some(), "phase_ms lacks {phase}: {p:?}");
     }
 }
 
@@ -246,7 +247,7 @@ fn movingai(map: &str, scen: &str, k: usize) {
     let (soc, lb) = check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("{}: {e}", inst.name));
     let two = PbEcbs::new(default(2)).solve(&inst, &budget);
     assert_eq!(key(&two), key(&one), "{}: 2 threads differ from 1", inst.name);
-    let c = solver.last_counters().expect("the search ran");
+    let c = one.stats.pb.as_ref().expect("the search ran");
     eprintln!("{}: SOC {soc}, LB {lb}, {} HL expansions, {c:?}", inst.name, one.stats.hl_expanded);
 }
 

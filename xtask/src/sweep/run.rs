@@ -307,9 +307,9 @@ fn ours(r: &mut Record, outcome: ChildOutcome) {
             r.runtime_s = s.runtime_ms / 1e3;
             r.hl_expanded = Some(s.hl_expanded);
             r.ll_expanded = Some(s.ll_expanded);
-            r.root_s = s.phase_ms.get("root").map(|ms| ms / 1e3);
-            r.distances_s = s.phase_ms.get("distances").map(|ms| ms / 1e3);
-            r.improve_s = s.phase_ms.get("improve").map(|ms| ms / 1e3);
+            r.root_s = s.phase_ms.root.map(|ms| ms / 1e3);
+            r.distances_s = s.phase_ms.distances.map(|ms| ms / 1e3);
+            r.improve_s = s.phase_ms.improve.map(|ms| ms / 1e3);
             r.soc_before_improve = s.improve.as_ref().map(|i| i.soc_before);
             r.peak_rss_kb = report.peak_rss_kb;
             r.status = match s.status {
