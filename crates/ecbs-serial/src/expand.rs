@@ -6,6 +6,7 @@
 //! An [`Expander`] owns one thread's scratch space (focal search, constraint set, CAT),
 //! so the parallel solvers run one per thread over shared [`Problem`] data.
 
+use crate::bypass::{self, Admission};
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use lowlevel::{
@@ -318,18 +319,12 @@ impl Expander {
             conflicts.extend(conflicts_of(agent, &new_path, &node.paths, cat));
             conflicts.sort_unstable();
             let lb_a = found.lb.max(node.lbs[a]);
-            let cost = node.cost - (node.paths[a].len() as u64 - 1) + found.cost as u64;
+            let cost = node.cost_with(a, found.cost as u64);
             self.counters.generated += 1;
-            // Bypass keeps two bounds: the node stays in FOCAL (`cost <= w * LB_min`), and
-            // the path stays within w of the node's own bound for `a`, so that every node
-            // keeps `cost_i <= w * lbs_i` for each agent and hence `cost <= w * lb`. Without
-            // the second, children inherit a path over its agent's bound and can end with
-            // `cost > w * lb` (found by the property tests; see
-            // `bypass_keeps_soc_within_w_times_lb`).
+            let fewer = || (node.conflicts.len(), conflicts.len());
             if self.bypass
-                && cost <= threshold
-                && found.cost as u64 <= threshold_of(self.problem.w, node.lbs[a] as u64)
-                && conflicts.len() < node.conflicts.len()
+                && let Admission::Adopt { .. } =
+                    bypass::admit(&node, a, found.cost as u64, self.problem.w, threshold, fewer)
             {
                 // Adopt the path: it satisfies the node's own constraints too (they are a
                 // subset of the child's). The node's lower bound for `a` stays.

@@ -2,6 +2,7 @@
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
 //! queue and the expander (split, incremental conflicts, bypass).
 
+pub mod bypass;
 pub mod conflict;
 pub mod ecbs;
 pub mod expand;
@@ -9,6 +10,7 @@ pub mod node;
 pub mod queue;
 pub mod reference;
 
+pub use bypass::Admission;
 pub use conflict::{Conflict, ConflictKind};
 pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
 pub use expand::{Expander, Expansion, Join, Problem};

@@ -38,6 +38,11 @@ pub struct HlNode {
 }
 
 impl HlNode {
+    /// The node's cost with `agent`'s path replaced by one of cost `path_cost`.
+    pub fn cost_with(&self, agent: usize, path_cost: u64) -> u64 {
+        self.cost - (self.paths[agent].len() as u64 - 1) + path_cost
+    }
+
     /// A root: no constraints, the given paths with their searches' lower bounds, and
     /// `conflicts` exactly the conflicts of the paths.
     pub fn root(paths: Vec<SharedPath>, lbs: Vec<u32>, conflicts: Vec<Conflict>) -> HlNode {

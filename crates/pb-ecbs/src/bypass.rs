@@ -11,6 +11,7 @@
 use crate::count::WindowCounter;
 use crate::select::Selector;
 use crate::solver::RootOrder;
+use ecbs_serial::bypass::{self, Admission};
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
 use lowlevel::{
@@ -302,32 +303,30 @@ impl ParallelBypass {
                 self.selector.reject(agent, &node.paths[a]);
                 continue;
             };
-            // Both bounds of ECBS's bypass: the node stays in FOCAL, and the path stays
-            // within w of the node's own bound for the agent (`cost_a <= w * lbs[a]`, the
-            // invariant that keeps `cost <= w * lb` for every node).
-            let cost = node.cost - (node.paths[a].len() as u64 - 1) + found.cost as u64;
-            if cost > threshold || found.cost as u64 > threshold_of(self.problem.w, node.lbs[a] as u64) {
-                self.counters.over_bound += 1;
-                self.selector.reject(agent, &node.paths[a]);
-                continue;
-            }
+            // ECBS's bypass rule: both bounds, then fewer conflicts for the agent.
             let inside = |path: &[Cell]| {
                 picks
                     .iter()
                     .filter(|&&b| b != agent && first_conflict(agent, path, b, &node.paths[b as usize]).is_some())
                     .count()
             };
-            let before = old_outside[i] + inside(&node.paths[a]);
-            let after = outside + inside(&found.path);
-            if after < before {
-                self.resolved_in_round += before - after;
-                node.paths[a] = found.path.into();
-                node.cost = cost;
-                self.selector.accept(agent);
-                accepted += 1;
-            } else {
-                self.counters.not_better += 1;
-                self.selector.reject(agent, &node.paths[a]);
+            let conflicts = || (old_outside[i] + inside(&node.paths[a]), outside + inside(&found.path));
+            match bypass::admit(node, a, found.cost as u64, self.problem.w, threshold, conflicts) {
+                Admission::Adopt { cost, fewer_by } => {
+                    self.resolved_in_round += fewer_by;
+                    node.paths[a] = found.path.into();
+                    node.cost = cost;
+                    self.selector.accept(agent);
+                    accepted += 1;
+                }
+                Admission::OverBound => {
+                    self.counters.over_bound += 1;
+                    self.selector.reject(agent, &node.paths[a]);
+                }
+                Admission::NotFewer => {
+                    self.counters.not_better += 1;
+                    self.selector.reject(agent, &node.paths[a]);
+                }
             }
         }
         self.counters.accepted += accepted as u64;
