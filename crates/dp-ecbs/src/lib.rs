@@ -11,11 +11,9 @@ mod bound;
 mod worker;
 
 use bound::{Finish, Shared};
-use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Problem};
-use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver, Stats};
-use std::sync::Arc;
-use std::time::Instant;
+use ecbs_serial::shell::{self, Shell};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander};
+use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver};
 
 /// Where a thread sends the children of a node it expands.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -112,72 +110,50 @@ impl Solver for DpEcbs {
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
-        let started = Instant::now();
         let cfg = &self.config;
         let threads = cfg.threads.max(1);
-        let mut stats =
-            Stats { solver: self.name(), agents: instance.num_agents(), w: cfg.ecbs.w, threads, ..Stats::default() };
-        self.handoff.clear();
-        let outcome = match precheck(instance, cfg.ecbs.w, budget) {
-            Some(o) => o,
-            None => {
-                let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
-                stats.phase_ms.distances = Some(t.elapsed().as_secs_f64() * 1e3);
-                self.handoff.offer(|| problem.handoff());
-                let shared = Shared::new(threads);
-                let rule = cfg.distribution;
-                let mut expanders: Vec<Expander> = (0..threads)
-                    .map(|i| {
-                        let mut ex = Expander::new(problem.clone(), cfg.ecbs.bypass, cfg.ecbs.ll_effort_cap);
-                        ex.choice = rule.choice(i, cfg.ecbs.choice);
-                        ex
+        let shell = Shell { name: self.name(), config: &cfg.ecbs, threads, handoff: &mut self.handoff };
+        shell.solve(instance, budget, |tables, stats| {
+            let problem = tables.build(stats);
+            let shared = Shared::new(threads);
+            let rule = cfg.distribution;
+            let mut expanders: Vec<Expander> = (0..threads)
+                .map(|i| {
+                    let mut ex = shell::expander(problem.clone(), &cfg.ecbs);
+                    ex.choice = rule.choice(i, cfg.ecbs.choice);
+                    ex
+                })
+                .collect();
+            let per_thread = std::thread::scope(|s| {
+                let handles: Vec<_> = expanders
+                    .iter_mut()
+                    .enumerate()
+                    .map(|(i, ex)| {
+                        let shared = &shared;
+                        s.spawn(move || worker::work(i, shared, ex, budget, rule))
                     })
                     .collect();
-                let per_thread = std::thread::scope(|s| {
-                    let handles: Vec<_> = expanders
-                        .iter_mut()
-                        .enumerate()
-                        .map(|(i, ex)| {
-                            let shared = &shared;
-                            s.spawn(move || worker::work(i, shared, ex, budget, rule))
-                        })
-                        .collect();
-                    handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
-                });
-                let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
-                if let Some(root) = roots.into_iter().flatten().next() {
-                    stats.root_conflicts = root.conflicts;
-                    stats.phase_ms.root = Some(root.ms);
-                }
-                for ex in &expanders {
-                    let ll = ex.ll_counters();
-                    stats.ll_expanded += ll.expanded;
-                    stats.ll_generated += ll.generated;
-                    stats.ll_searches += ex.counters.ll_searches;
-                    stats.hl_expanded += ex.counters.expanded;
-                    stats.hl_generated += ex.counters.generated;
-                    stats.bypasses += ex.counters.bypasses;
-                }
-                stats.per_thread = per_thread;
-                stats.peak_nodes = shared.peak_live.load(std::sync::atomic::Ordering::Relaxed);
-                stats.peak_node_bytes = shared.peak_bytes.load(std::sync::atomic::Ordering::Relaxed);
-                match shared.take_finish() {
-                    Some(Finish::Solved(node, lb)) => {
-                        let sol = solution_of(&node);
-                        record_solution(&mut stats, instance, &sol, lb);
-                        Outcome::Solved(sol)
-                    }
-                    Some(Finish::Stopped(s)) => s.into(),
-                    Some(Finish::Exhausted) => Outcome::Infeasible(Infeasibility::Exhausted),
-                    Some(Finish::NoRoot) => Outcome::Infeasible(Infeasibility::NoRootPath),
-                    None => unreachable!("every worker ends only after a finish is recorded"),
-                }
+                handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
+            });
+            let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
+            if let Some(root) = roots.into_iter().flatten().next() {
+                stats.root_conflicts = root.conflicts;
+                stats.phase_ms.root = Some(root.ms);
             }
-        };
-        stats.status = Some(outcome.status());
-        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
-        SolveReport { outcome, stats }
+            for ex in &expanders {
+                shell::add_counters(stats, ex);
+            }
+            stats.per_thread = per_thread;
+            stats.peak_nodes = shared.peak_live.load(std::sync::atomic::Ordering::Relaxed);
+            stats.peak_node_bytes = shared.peak_bytes.load(std::sync::atomic::Ordering::Relaxed);
+            match shared.take_finish() {
+                Some(Finish::Solved(node, lb)) => shell::solved(stats, instance, &node, lb),
+                Some(Finish::Stopped(s)) => s.into(),
+                Some(Finish::Exhausted) => Outcome::Infeasible(Infeasibility::Exhausted),
+                Some(Finish::NoRoot) => Outcome::Infeasible(Infeasibility::NoRootPath),
+                None => unreachable!("every worker ends only after a finish is recorded"),
+            }
+        })
     }
 }
 

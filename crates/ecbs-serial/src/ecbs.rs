@@ -3,15 +3,12 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{Expander, Expansion, Problem};
+use crate::expand::{Expander, Expansion};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
+use crate::shell::{self, Shell};
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{
-    Budget, HandoffSlot, Infeasibility, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop,
-};
-use std::sync::Arc;
-use std::time::Instant;
+use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver, Stats, Stop};
 
 /// Parameters of ECBS.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,32 +62,6 @@ impl Ecbs {
     }
 }
 
-/// Checks that make a run pointless: returns the outcome to report instead. A memory
-/// budget that the distance tables alone would fill ends the run here, before they are
-/// built.
-pub fn precheck(instance: &Instance, w: f64, budget: &Budget) -> Option<Outcome> {
-    if let Some(why) = Infeasibility::unreachable(instance) {
-        return Some(Outcome::Infeasible(why));
-    }
-    debug_assert!(w >= 1.0 && w.is_finite(), "w is checked by the caller");
-    if budget.max_memory_bytes.is_some_and(|cap| Problem::estimated_fixed_bytes(instance) >= cap) {
-        return Some(Outcome::ResourceLimit(Limit::Memory));
-    }
-    None
-}
-
-/// The solution of a conflict-free node, trimmed.
-pub fn solution_of(node: &HlNode) -> Solution {
-    Solution::new(node.paths.iter().map(|p| p.to_vec()).collect())
-}
-
-/// Fills the solution fields of `stats`.
-pub fn record_solution(stats: &mut Stats, instance: &Instance, solution: &Solution, lb: u64) {
-    stats.soc = solution.soc(&instance.goals);
-    stats.makespan = solution.makespan(&instance.goals);
-    stats.lb = Some(lb);
-}
-
 impl Solver for Ecbs {
     fn name(&self) -> String {
         "ecbs".into()
@@ -101,38 +72,13 @@ impl Solver for Ecbs {
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
-        let started = Instant::now();
-        let mut stats = Stats {
-            solver: self.name(),
-            agents: instance.num_agents(),
-            w: self.config.w,
-            threads: 1,
-            ..Stats::default()
-        };
-        self.handoff.clear();
-        let outcome = match precheck(instance, self.config.w, budget) {
-            Some(o) => o,
-            None => {
-                let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
-                stats.phase_ms.distances = Some(t.elapsed().as_secs_f64() * 1e3);
-                self.handoff.offer(|| problem.handoff());
-                let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
-                ex.choice = self.config.choice;
-                let o = run(&mut ex, budget, &mut stats);
-                let ll = ex.ll_counters();
-                stats.ll_expanded = ll.expanded;
-                stats.ll_generated = ll.generated;
-                stats.ll_searches = ex.counters.ll_searches;
-                stats.hl_expanded = ex.counters.expanded;
-                stats.hl_generated = ex.counters.generated;
-                stats.bypasses = ex.counters.bypasses;
-                o
-            }
-        };
-        stats.status = Some(outcome.status());
-        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
-        SolveReport { outcome, stats }
+        let shell = Shell { name: self.name(), config: &self.config, threads: 1, handoff: &mut self.handoff };
+        shell.solve(instance, budget, |tables, stats| {
+            let mut ex = shell::expander(tables.build(stats), &self.config);
+            let outcome = run(&mut ex, budget, stats);
+            shell::add_counters(stats, &ex);
+            outcome
+        })
     }
 }
 
@@ -212,9 +158,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         }
         if node.conflicts.is_empty() {
             if node.cost <= threshold {
-                let sol = solution_of(&node);
-                record_solution(stats, &instance, &sol, lb_min);
-                break Outcome::Solved(sol);
+                break shell::solved(stats, &instance, &node, lb_min);
             }
             // Unreachable while the invariant holds; never return a node that the bound
             // does not certify.

@@ -1,6 +1,6 @@
 //! Serial ECBS (design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue and the expander (split, incremental conflicts, bypass).
+//! queue, the expander (split, incremental conflicts, bypass) and the shell of a run.
 
 pub mod bypass;
 pub mod conflict;
@@ -9,6 +9,7 @@ pub mod expand;
 pub mod node;
 pub mod queue;
 pub mod reference;
+pub mod shell;
 
 pub use bypass::Admission;
 pub use conflict::{Conflict, ConflictKind};
@@ -16,3 +17,4 @@ pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
 pub use expand::{Expander, Expansion, Join, Problem};
 pub use node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 pub use queue::FocalQueue;
+pub use shell::Shell;

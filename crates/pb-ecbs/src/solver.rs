@@ -4,12 +4,11 @@
 //! owns.
 
 use crate::bypass::{ParallelBypass, PhaseParams};
-use ecbs_serial::ecbs::{precheck, run_with};
-use ecbs_serial::{EcbsConfig, Expander, Problem};
+use ecbs_serial::EcbsConfig;
+use ecbs_serial::ecbs::run_with;
+use ecbs_serial::shell::{self, Shell, Tables};
 use mapf_core::{Budget, HandoffSlot, Instance, Limit, Outcome, SolveReport, Solver, Stats};
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
-use std::time::Instant;
 
 /// Counting windows per thread when [`PbConfig::windows`] is `None`: a few per thread
 /// let rayon even out windows of unequal work.
@@ -160,77 +159,52 @@ impl Solver for PbEcbs {
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
-        let started = Instant::now();
-        let threads = self.config.resolved_threads();
-        let mut stats = Stats {
-            solver: self.name(),
-            agents: instance.num_agents(),
-            w: self.config.ecbs.w,
-            threads,
-            ..Stats::default()
-        };
-        self.handoff.clear();
-        let outcome = match precheck(instance, self.config.ecbs.w, budget) {
-            Some(o) => o,
-            None => match rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .thread_name(|i| format!("pb-ecbs-{i}"))
-                .build()
-            {
+        let (c, threads) = (&self.config, self.config.resolved_threads());
+        let shell = Shell { name: self.name(), config: &c.ecbs, threads, handoff: &mut self.handoff };
+        shell.solve(instance, budget, |tables, stats| {
+            match rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("pb-ecbs-{i}")).build() {
                 // The OS refused the threads: the closest outcome is a resource limit.
                 Err(_) => Outcome::ResourceLimit(Limit::Memory),
-                Ok(pool) => pool.install(|| self.run(instance, budget, &mut stats, threads)),
-            },
-        };
-        stats.status = Some(outcome.status());
-        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
-        SolveReport { outcome, stats }
+                Ok(pool) => pool.install(|| run(c, tables, budget, stats, threads)),
+            }
+        })
     }
 }
 
-impl PbEcbs {
-    /// The run proper, on a thread of the run's pool.
-    fn run(&mut self, instance: &Instance, budget: &Budget, stats: &mut Stats, threads: usize) -> Outcome {
-        let c = &self.config;
-        let t = Instant::now();
-        // The distance tables are built with rayon, so on this pool's threads.
-        let problem = Arc::new(Problem::new(instance.clone(), c.ecbs.w).with_greed(c.ecbs.ll_greed));
-        stats.phase_ms.distances = Some(ms(t.elapsed()));
-        self.handoff.offer(|| problem.handoff());
-        let mut ex = Expander::new(problem.clone(), c.ecbs.bypass, c.ecbs.ll_effort_cap);
-        ex.choice = c.ecbs.choice;
-        if threads > 1 {
-            // Between phases the pool would sit idle while one expansion plans its two
-            // children one after the other.
-            ex.plan_children_with(|a, b| {
-                rayon::join(a, b);
-            });
-        }
-        let params = PhaseParams {
-            threads,
-            alpha: c.alpha,
-            windows: c.resolved_windows(),
-            batch: c.batch,
-            root_batch: c.root_batch,
-            root_cap: c.root_effort_cap,
-            min_yield: c.min_yield,
-            root_order: c.root_order,
-        };
-        let mut hook = ParallelBypass::new(problem, params);
-        let outcome = run_with(&mut ex, budget, stats, &mut hook);
-        let (ll, pll) = (ex.ll_counters(), hook.ll_counters());
-        stats.ll_expanded = ll.expanded + pll.expanded;
-        stats.ll_generated = ll.generated + pll.generated;
-        stats.ll_searches = ex.counters.ll_searches + hook.counters.searches + hook.counters.root_searches;
-        stats.hl_expanded = ex.counters.expanded;
-        stats.hl_generated = ex.counters.generated;
-        stats.bypasses = ex.counters.bypasses;
-        stats.phase_ms.bypass = Some(ms(hook.bypass_time));
-        stats.phase_ms.bypass_accept = Some(ms(hook.accept_time));
-        stats.phase_ms.counting = Some(ms(hook.counting_time));
-        stats.pb = Some(hook.counters.clone());
-        outcome
+/// The run proper, on a thread of the run's pool.
+fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, threads: usize) -> Outcome {
+    // The distance tables are built with rayon, so on this pool's threads.
+    let problem = tables.build(stats);
+    let mut ex = shell::expander(problem.clone(), &c.ecbs);
+    if threads > 1 {
+        // Between phases the pool would sit idle while one expansion plans its two
+        // children one after the other.
+        ex.plan_children_with(|a, b| {
+            rayon::join(a, b);
+        });
     }
+    let params = PhaseParams {
+        threads,
+        alpha: c.alpha,
+        windows: c.resolved_windows(),
+        batch: c.batch,
+        root_batch: c.root_batch,
+        root_cap: c.root_effort_cap,
+        min_yield: c.min_yield,
+        root_order: c.root_order,
+    };
+    let mut hook = ParallelBypass::new(problem, params);
+    let outcome = run_with(&mut ex, budget, stats, &mut hook);
+    shell::add_counters(stats, &ex);
+    let pll = hook.ll_counters();
+    stats.ll_expanded += pll.expanded;
+    stats.ll_generated += pll.generated;
+    stats.ll_searches += hook.counters.searches + hook.counters.root_searches;
+    stats.phase_ms.bypass = Some(ms(hook.bypass_time));
+    stats.phase_ms.bypass_accept = Some(ms(hook.accept_time));
+    stats.phase_ms.counting = Some(ms(hook.counting_time));
+    stats.pb = Some(hook.counters);
+    outcome
 }
 
 fn ms(d: std::time::Duration) -> f64 {
