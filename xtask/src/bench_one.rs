@@ -333,12 +333,12 @@ impl RunConfig {
             Algo::Ecbs => Box::new(Ecbs::new(self.ecbs())),
             Algo::DpEcbs { threads, distribution } => {
                 let distribution = match distribution {
-                    Rule::Random => Distribution::Random { seed: DISTRIBUTION_SEED },
+                    Rule::Random => Distribution::Random,
                     Rule::Deterministic => Distribution::Deterministic,
                     Rule::Leader => Distribution::Leader,
                     Rule::Portfolio => Distribution::Portfolio,
                 };
-                Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution }))
+                Box::new(DpEcbs::new(DpConfig { ecbs: self.ecbs(), threads, distribution, seed: DISTRIBUTION_SEED }))
             }
             Algo::PbEcbs { threads, alpha, root_cap, root_batch, root_order, ll_greed } => {
                 let root_effort_cap = match root_cap {

@@ -79,11 +79,6 @@ impl Shared {
         self.published.iter().map(|p| p.load(Ordering::SeqCst)).min().unwrap_or(u64::MAX)
     }
 
-    /// Thread `me`'s published bound: at most the `lb` of every node it is responsible for.
-    pub fn published(&self, me: usize) -> u64 {
-        self.published[me].load(Ordering::SeqCst)
-    }
-
     /// Drains thread `me`'s inbox into its OPEN and then raises its published bound to
     /// the smallest `lb` in OPEN, all under its inbox lock (so no send slips between).
     /// Returns the number of nodes received.

@@ -8,18 +8,21 @@
 //! crate holds only the coordination.
 
 mod bound;
+mod portfolio;
 mod worker;
 
-use bound::{Finish, Shared};
-use ecbs_serial::shell::{self, Shell};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander};
-use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver};
+use ecbs_serial::shell::Shell;
+use ecbs_serial::{ConflictChoice, EcbsConfig};
+use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver};
+use serde::{Deserialize, Serialize};
 
 /// Where a thread sends the children of a node it expands.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Distribution {
-    /// Each child to a uniformly random thread (itself included), seeded per thread.
-    Random { seed: u64 },
+    /// Each child to a uniformly random thread (itself included), seeded per thread from
+    /// [`DpConfig::seed`].
+    Random,
     /// One child stays, the one FOCAL prefers (fewer conflicts, then lower cost, then
     /// the first); the other goes to thread `(i + 1) mod N`.
     Deterministic,
@@ -37,14 +40,34 @@ pub enum Distribution {
     /// solution), and whichever thread first pops a conflict-free node within its bound
     /// ends the run. Thread 0's search is serial ECBS's; its pace is not when the threads
     /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
-    /// (Not one of the paper's rules.)
+    /// (Not one of the paper's rules; it runs as a solver of its own, `portfolio`.)
+    #[default]
     Portfolio,
 }
 
+impl Distribution {
+    pub const ALL: [Distribution; 4] =
+        [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio];
+
+    /// The name in experiment files, records and on command lines (as serde writes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Distribution::Random => "random",
+            Distribution::Deterministic => "deterministic",
+            Distribution::Leader => "leader",
+            Distribution::Portfolio => "portfolio",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Distribution> {
+        Distribution::ALL.into_iter().find(|d| d.name() == s)
+    }
+}
+
 /// A portfolio helper splits on one of the node's this many earliest conflicts (0: any
-/// of them). On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the
-/// portfolio solved 7 of 10 with 0 and 6 with 4 (the seeded hash of edaf5c4); serial
-/// ECBS solves 3 in 60 s.
+/// of them).
+// On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the portfolio
+// solved 7 of 10 with 0 and 6 with 4; serial ECBS solves 3 in 60 s.
 pub const PORTFOLIO_FIRST: usize = 0;
 
 impl Distribution {
@@ -79,11 +102,14 @@ pub struct DpConfig {
     /// the portfolio rule the trees share the cores).
     pub threads: usize,
     pub distribution: Distribution,
+    /// The seed of [`Distribution::Random`] (each thread draws from its own generator,
+    /// seeded from this and its index); the other rules do not use it.
+    pub seed: u64,
 }
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Portfolio }
+        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::default(), seed: 0 }
     }
 }
 
@@ -115,43 +141,9 @@ impl Solver for DpEcbs {
         let shell = Shell { name: self.name(), config: &cfg.ecbs, threads, handoff: &mut self.handoff };
         shell.solve(instance, budget, |tables, stats| {
             let problem = tables.build(stats);
-            let shared = Shared::new(threads);
-            let rule = cfg.distribution;
-            let mut expanders: Vec<Expander> = (0..threads)
-                .map(|i| {
-                    let mut ex = shell::expander(problem.clone(), &cfg.ecbs);
-                    ex.choice = rule.choice(i, cfg.ecbs.choice);
-                    ex
-                })
-                .collect();
-            let per_thread = std::thread::scope(|s| {
-                let handles: Vec<_> = expanders
-                    .iter_mut()
-                    .enumerate()
-                    .map(|(i, ex)| {
-                        let shared = &shared;
-                        s.spawn(move || worker::work(i, shared, ex, budget, rule))
-                    })
-                    .collect();
-                handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
-            });
-            let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
-            if let Some(root) = roots.into_iter().flatten().next() {
-                stats.root_conflicts = root.conflicts;
-                stats.phase_ms.root = Some(root.ms);
-            }
-            for ex in &expanders {
-                shell::add_counters(stats, ex);
-            }
-            stats.per_thread = per_thread;
-            stats.peak_nodes = shared.peak_live.load(std::sync::atomic::Ordering::Relaxed);
-            stats.peak_node_bytes = shared.peak_bytes.load(std::sync::atomic::Ordering::Relaxed);
-            match shared.take_finish() {
-                Some(Finish::Solved(node, lb)) => shell::solved(stats, instance, &node, lb),
-                Some(Finish::Stopped(s)) => s.into(),
-                Some(Finish::Exhausted) => Outcome::Infeasible(Infeasibility::Exhausted),
-                Some(Finish::NoRoot) => Outcome::Infeasible(Infeasibility::NoRootPath),
-                None => unreachable!("every worker ends only after a finish is recorded"),
+            match cfg.distribution {
+                Distribution::Portfolio => portfolio::search(&problem, &cfg.ecbs, threads, budget, stats),
+                rule => worker::search(&problem, cfg, rule, budget, stats),
             }
         })
     }
@@ -162,8 +154,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn names_parse_back_and_match_serde() {
+        for d in Distribution::ALL {
+            assert_eq!(Distribution::parse(d.name()), Some(d));
+            assert_eq!(serde_json::to_string(&d).unwrap(), format!("\"{}\"", d.name()));
+        }
+        assert_eq!(Distribution::parse("Portfolio"), None);
+        assert_eq!(Distribution::default(), Distribution::Portfolio);
+    }
+
+    #[test]
     fn portfolio_threads_split_in_orders_of_their_own() {
-        let rules = [Distribution::Random { seed: 1 }, Distribution::Deterministic, Distribution::Leader];
+        let rules = [Distribution::Random, Distribution::Deterministic, Distribution::Leader];
         for configured in [ConflictChoice::Earliest, ConflictChoice::Busiest] {
             for rule in rules {
                 assert!((0..4).all(|me| rule.choice(me, configured) == configured), "{rule:?}");

@@ -1,15 +1,18 @@
-//! One DP-ECBS worker thread (Guo and Yu, Alg. 1; design.md section 3): its own OPEN and
-//! FOCAL, inbox and expander (CAT and low-level scratch); it drains its inbox, raises its
-//! published bound, reads the global bound, pops from FOCAL and sends children away by
-//! the distribution rule.
+//! DP-ECBS under the paper's rules (Guo and Yu, Alg. 1; design.md section 3) and the
+//! leader rule: [`search`] runs one worker thread per expander, each with its own OPEN
+//! and FOCAL, inbox and expander (CAT and low-level scratch); a worker drains its inbox,
+//! raises its published bound, reads the global bound, pops from FOCAL and sends
+//! children away by the distribution rule.
 
 use crate::bound::{Finish, Shared};
-use crate::{Distribution, thread_seed};
-use ecbs_serial::{Expander, Expansion, FocalQueue, HlNode, PushNode};
+use crate::{Distribution, DpConfig, thread_seed};
+use ecbs_serial::shell;
+use ecbs_serial::{Expander, Expansion, FocalQueue, HlNode, Problem, PushNode};
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{Budget, ThreadStats};
+use mapf_core::{Budget, Infeasibility, Outcome, Stats, ThreadStats};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
+use std::sync::Arc;
 use std::sync::atomic::Ordering::{Relaxed, SeqCst};
 use std::time::{Duration, Instant};
 
@@ -23,6 +26,50 @@ pub struct RootFigures {
     pub conflicts: u64,
 }
 
+/// DP-ECBS on `problem` under `rule` (not [`Distribution::Portfolio`], which is a solver
+/// of its own), with `config.threads` workers; fills in `stats` and returns the outcome.
+pub fn search(
+    problem: &Arc<Problem>,
+    config: &DpConfig,
+    rule: Distribution,
+    budget: &Budget,
+    stats: &mut Stats,
+) -> Outcome {
+    debug_assert_ne!(rule, Distribution::Portfolio, "the portfolio rule runs as its own solver");
+    let threads = config.threads.max(1);
+    let shared = Shared::new(threads);
+    let mut expanders: Vec<Expander> = (0..threads).map(|_| shell::expander(problem.clone(), &config.ecbs)).collect();
+    let per_thread = std::thread::scope(|s| {
+        let handles: Vec<_> = expanders
+            .iter_mut()
+            .enumerate()
+            .map(|(i, ex)| {
+                let shared = &shared;
+                s.spawn(move || work(i, shared, ex, budget, rule, config.seed))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
+    });
+    let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
+    if let Some(root) = roots.into_iter().flatten().next() {
+        stats.root_conflicts = root.conflicts;
+        stats.phase_ms.root = Some(root.ms);
+    }
+    for ex in &expanders {
+        shell::add_counters(stats, ex);
+    }
+    stats.per_thread = per_thread;
+    stats.peak_nodes = shared.peak_live.load(Relaxed);
+    stats.peak_node_bytes = shared.peak_bytes.load(Relaxed);
+    match shared.take_finish() {
+        Some(Finish::Solved(node, lb)) => shell::solved(stats, &problem.instance, &node, lb),
+        Some(Finish::Stopped(s)) => s.into(),
+        Some(Finish::Exhausted) => Outcome::Infeasible(Infeasibility::Exhausted),
+        Some(Finish::NoRoot) => Outcome::Infeasible(Infeasibility::NoRootPath),
+        None => unreachable!("every worker ends only after a finish is recorded"),
+    }
+}
+
 /// Runs thread `me` to the end of the search and returns its figures (thread 0's also
 /// say how it built the root, if it did).
 pub fn work(
@@ -31,19 +78,13 @@ pub fn work(
     ex: &mut Expander,
     budget: &Budget,
     rule: Distribution,
+    seed: u64,
 ) -> (ThreadStats, Option<RootFigures>) {
     let n = shared.threads();
     let w = ex.problem.w;
     let mut stats = ThreadStats::default();
     let mut open: FocalQueue<HlNode> = FocalQueue::new();
-    let mut rng = match rule {
-        Distribution::Random { seed } => Some(ChaCha8Rng::seed_from_u64(thread_seed(seed, me))),
-        Distribution::Deterministic | Distribution::Leader | Distribution::Portfolio => None,
-    };
-    let portfolio = rule == Distribution::Portfolio;
-    // Whether this thread holds a tree of its own yet (the portfolio rule only): once it
-    // does, its OPEN alone is that tree's frontier.
-    let mut have_tree = false;
+    let mut rng = (rule == Distribution::Random).then(|| ChaCha8Rng::seed_from_u64(thread_seed(seed, me)));
     // The leader's next helper (the leader rule only).
     let mut next_helper = 1;
     let mut root_figures = None;
@@ -54,13 +95,6 @@ pub fn work(
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 root_figures = Some(RootFigures { ms, conflicts: root.conflicts.len() as u64 });
                 shared.add_bytes(root.bytes());
-                if portfolio {
-                    for to in 1..n {
-                        stats.sent += 1;
-                        shared.send_copy(to, &root);
-                    }
-                    have_tree = true;
-                }
                 open.push_node(root);
             }
             Err(Failure::Stopped(s)) => shared.finish(Finish::Stopped(s)),
@@ -70,15 +104,13 @@ pub fn work(
     while !shared.is_done() {
         let received = shared.drain_and_raise(me, &mut open);
         stats.received += received as u64;
-        have_tree |= portfolio && received > 0;
         // every thread has scratch space like this one's
         let held = || ex.problem.fixed_bytes() + ex.scratch_bytes() * n as u64 + shared.bytes.load(Relaxed);
         if let Err(s) = budget.check_held(shared.expansions.load(Relaxed), held) {
             shared.finish(Finish::Stopped(s));
             break;
         }
-        // A portfolio thread's tree alone covers every solution, so its end is the end.
-        if shared.live.load(SeqCst) == 0 || (have_tree && open.is_empty()) {
+        if shared.live.load(SeqCst) == 0 {
             shared.finish(Finish::Exhausted);
             break;
         }
@@ -88,9 +120,7 @@ pub fn work(
             stats.idle_ms += t.elapsed().as_secs_f64() * 1e3;
             continue;
         }
-        // A portfolio thread's own tree bounds OPT by itself (every solution lies under one
-        // of its frontier nodes), and its frontier is its OPEN: nothing is in flight.
-        let lb = if portfolio { shared.published(me) } else { shared.global_lb() };
+        let lb = shared.global_lb();
         let threshold = threshold_of(w, lb);
         open.set_threshold(threshold);
         let node = open.pop_focal().or_else(|| open.pop_open()).expect("open is not empty");
@@ -99,15 +129,6 @@ pub fn work(
                 shared.sub_bytes(node.bytes());
                 shared.finish(Finish::Solved(Box::new(node), lb));
                 break;
-            }
-            if portfolio {
-                // Unreachable while the invariant holds (the smallest-lb node is within
-                // the thread's own bound), and no other thread raises that bound: drop
-                // it as serial ECBS does rather than wait for nothing.
-                debug_assert!(false, "a conflict-free node over its tree's own bound");
-                shared.sub_bytes(node.bytes());
-                shared.retire();
-                continue;
             }
             // Not yet provably within the bound: keep it until the bound rises.
             open.push_node(node);
@@ -147,7 +168,7 @@ pub fn work(
                 for (k, child) in children.into_iter().enumerate() {
                     let to = match &mut rng {
                         Some(r) => (r.next_u64() % n as u64) as usize,
-                        None if k == keep || rule == Distribution::Leader || portfolio => me,
+                        None if k == keep || rule == Distribution::Leader => me,
                         None => (me + 1) % n,
                     };
                     shared.add_bytes(child.bytes());

@@ -18,8 +18,8 @@ fn instance(w: u32, h: u32, obstacles: f64, agents: usize, seed: u64) -> Option<
     Instance::new(format!("rand-{w}x{h}-{seed}"), "gen.map", grid, s, g).ok()
 }
 
-fn dp(threads: usize, distribution: Distribution, w: f64) -> DpEcbs {
-    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution })
+fn dp(threads: usize, distribution: Distribution, seed: u64, w: f64) -> DpEcbs {
+    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution, seed })
 }
 
 /// Checks a report: a solution is valid and within its own bound.
@@ -39,10 +39,8 @@ fn one_thread_equals_serial_ecbs() {
         let Some(inst) = instance(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
         let serial = Ecbs::new(EcbsConfig::default()).solve(&inst, &budget);
-        for d in
-            [Distribution::Random { seed }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio]
-        {
-            let r = dp(1, d, 2.0).solve(&inst, &budget);
+        for d in Distribution::ALL {
+            let r = dp(1, d, seed, 2.0).solve(&inst, &budget);
             check_report(&inst, &r, 2.0);
             assert_eq!(r.outcome.status(), serial.outcome.status(), "{}", inst.name);
             assert_eq!(r.stats.soc, serial.stats.soc, "{}", inst.name);
@@ -66,13 +64,8 @@ fn parallel_runs_solve_and_stay_in_bound() {
     for seed in 0..6 {
         let inst = instance(16, 16, 0.15, 40, seed).expect("instance");
         for threads in [2, 3, 8] {
-            for d in [
-                Distribution::Random { seed },
-                Distribution::Deterministic,
-                Distribution::Leader,
-                Distribution::Portfolio,
-            ] {
-                let r = dp(threads, d, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
+            for d in Distribution::ALL {
+                let r = dp(threads, d, seed, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
                 assert_eq!(r.stats.per_thread.len(), threads);
@@ -98,7 +91,7 @@ fn unreachable_goal_is_infeasible_at_any_thread_count() {
     let grid = Arc::new(Grid::from_ascii("..@..\n..@.."));
     let inst = Instance::from_coords("walled", "w.map", grid, &[(0, 0), (4, 1)], &[(4, 0), (3, 1)]).unwrap();
     for threads in [1, 2, 8] {
-        let r = dp(threads, Distribution::Deterministic, 2.0).solve(&inst, &Budget::unlimited());
+        let r = dp(threads, Distribution::Deterministic, 0, 2.0).solve(&inst, &Budget::unlimited());
         assert_eq!(r.outcome.status(), Status::Infeasible);
     }
 }
@@ -119,9 +112,9 @@ proptest! {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
-            let d = [Distribution::Random { seed: 7 }, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio][rule];
+            let d = Distribution::ALL[rule];
             let cap = if matches!(exact.outcome, Outcome::Infeasible(_)) { 300 } else { 5_000 };
-            let r = dp(threads, d, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
+            let r = dp(threads, d, 7, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
             check_report(&inst, &r, w);
             // A thread may start one expansion after another reached the cap.
             prop_assert!(r.stats.hl_expanded <= cap + threads as u64);
@@ -154,12 +147,12 @@ fn stress_many_short_eight_thread_runs() {
         let Some(inst) = instance(side, side, 0.2, agents, seed) else { continue };
         let cap = 1 + seed % 200;
         let d = match seed % 4 {
-            0 => Distribution::Random { seed },
+            0 => Distribution::Random,
             1 => Distribution::Deterministic,
             2 => Distribution::Leader,
             _ => Distribution::Portfolio,
         };
-        let r = dp(8, d, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
+        let r = dp(8, d, seed, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
         check_report(&inst, &r, 1.0 + (seed % 5) as f64 * 0.25);
         assert!(r.stats.hl_expanded <= cap + 8, "{}: {} expansions over cap {cap}", inst.name, r.stats.hl_expanded);
         match r.outcome.status() {

@@ -97,6 +97,15 @@ pub trait BeforeExpand {
         0
     }
 
+    /// The loop's budget check, once per iteration before a node is popped: `ex` has
+    /// made `ex.counters.expanded` expansions and the queue holds `_nodes` nodes of
+    /// `node_bytes` estimated bytes. By default the budget's own check of this loop's
+    /// expansions and bytes (the expander's, the step's and the nodes'); a search of
+    /// several loops that share one budget counts them all here.
+    fn check(&mut self, budget: &Budget, ex: &Expander, _nodes: usize, node_bytes: u64) -> Result<(), Stop> {
+        budget.check_held(ex.counters.expanded, || ex.held_bytes() + self.bytes() + node_bytes)
+    }
+
     /// Builds the root in place of [`Expander::root`] (`None`: the expander's). It must
     /// satisfy the same contract: every agent's path with its search's lower bound in
     /// `lbs`, and `conflicts` exactly the conflicts of the paths.
@@ -141,7 +150,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         let Some(lb_min) = queue.lb_min() else {
             break Outcome::Infeasible(Infeasibility::Exhausted);
         };
-        if let Err(s) = budget.check_held(ex.counters.expanded, || ex.held_bytes() + hook.bytes() + bytes) {
+        if let Err(s) = hook.check(budget, ex, queue.len(), bytes) {
             break s.into();
         }
         let threshold = threshold_of(w, lb_min);

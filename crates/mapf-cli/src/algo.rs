@@ -120,13 +120,13 @@ fn search(algo: Algo, params: &Params) -> CliResult<Box<dyn Solver>> {
         }
         Algo::DpEcbs => {
             let distribution = match params.distribution {
-                DistributionArg::Random => Distribution::Random { seed: params.seed },
+                DistributionArg::Random => Distribution::Random,
                 DistributionArg::Deterministic => Distribution::Deterministic,
                 DistributionArg::Leader => Distribution::Leader,
                 DistributionArg::Portfolio => Distribution::Portfolio,
             };
             let ecbs = ecbs_config(params, default_greed(algo));
-            Ok(Box::new(DpEcbs::new(DpConfig { ecbs, threads: params.threads, distribution })))
+            Ok(Box::new(DpEcbs::new(DpConfig { ecbs, threads: params.threads, distribution, seed: params.seed })))
         }
         Algo::PbEcbs => Ok(Box::new(PbEcbs::new(PbConfig {
             ecbs: ecbs_config(params, default_greed(algo)),

@@ -63,7 +63,7 @@ fn pb(threads: usize) -> Box<dyn Solver> {
 }
 
 fn dp(threads: usize, distribution: Distribution) -> Box<dyn Solver> {
-    Box::new(DpEcbs::new(DpConfig { ecbs: EcbsConfig::default(), threads, distribution }))
+    Box::new(DpEcbs::new(DpConfig { ecbs: EcbsConfig::default(), threads, distribution, seed: 0 }))
 }
 
 fn ecbs(w: f64, bypass: bool) -> Box<dyn Solver> {
@@ -84,8 +84,8 @@ fn solvers() -> Vec<Entry> {
             takes: ExactSolver::accepts,
             deterministic: true,
         },
-        Entry::all("dp-ecbs-t1", 2.0, || dp(1, Distribution::Random { seed: 0 })),
-        Entry::parallel("dp-ecbs-t2", 2.0, || dp(2, Distribution::Random { seed: 0 })),
+        Entry::all("dp-ecbs-t1", 2.0, || dp(1, Distribution::Random)),
+        Entry::parallel("dp-ecbs-t2", 2.0, || dp(2, Distribution::Random)),
         Entry::parallel("dp-ecbs-t8-det", 2.0, || dp(8, Distribution::Deterministic)),
         Entry::parallel("dp-ecbs-t2-leader", 2.0, || dp(2, Distribution::Leader)),
         Entry::parallel("dp-ecbs-t3-portfolio", 2.0, || dp(3, Distribution::Portfolio)),

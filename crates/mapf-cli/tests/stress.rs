@@ -102,11 +102,12 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
         ecbs: random_ecbs_config(rng),
         threads: 1 + below(rng, 8) as usize,
         distribution: match below(rng, 4) {
-            0 => Distribution::Random { seed: rng.next_u64() },
+            0 => Distribution::Random,
             1 => Distribution::Deterministic,
             2 => Distribution::Leader,
             _ => Distribution::Portfolio,
         },
+        seed: rng.next_u64(),
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];
     let pb = PbConfig {
