@@ -11,9 +11,9 @@ mod bound;
 mod portfolio;
 mod worker;
 
-use ecbs_serial::shell::Shell;
-use ecbs_serial::{ConflictChoice, EcbsConfig};
-use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver};
+use ecbs_serial::shell::{self, Shell};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander};
+use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 
 /// Where a thread sends the children of a node it expands.
@@ -86,6 +86,37 @@ impl Distribution {
             _ => configured,
         }
     }
+}
+
+/// How thread 0 built the root: its time and conflicts.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+struct RootFigures {
+    ms: f64,
+    conflicts: u64,
+}
+
+/// Runs `work(i, expander i)` on a scoped thread per expander (so none outlives the
+/// call) and returns what each returned, in thread order.
+fn on_threads<T: Send>(expanders: &mut [Expander], work: impl Fn(usize, &mut Expander) -> T + Sync) -> Vec<T> {
+    let work = &work;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = expanders.iter_mut().enumerate().map(|(i, ex)| s.spawn(move || work(i, ex))).collect();
+        handles.into_iter().map(|h| h.join().expect("a DP-ECBS thread panicked")).collect()
+    })
+}
+
+/// Fills in `stats` from the threads' figures (thread 0's root among them, if it built
+/// one) and every expander's work.
+fn record_threads(stats: &mut Stats, expanders: &[Expander], figures: Vec<(ThreadStats, Option<RootFigures>)>) {
+    let (per_thread, roots): (Vec<_>, Vec<_>) = figures.into_iter().unzip();
+    if let Some(root) = roots.into_iter().flatten().next() {
+        stats.root_conflicts = root.conflicts;
+        stats.phase_ms.root = Some(root.ms);
+    }
+    for ex in expanders {
+        shell::add_counters(stats, ex);
+    }
+    stats.per_thread = per_thread;
 }
 
 /// Thread `me`'s own seed from a run's `seed` (distinct for distinct threads).

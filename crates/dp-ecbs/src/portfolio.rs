@@ -11,7 +11,7 @@
 //!
 //! On one thread this is serial ECBS exactly.
 
-use crate::Distribution;
+use crate::{Distribution, RootFigures, on_threads, record_threads};
 use ecbs_serial::ecbs::run_with;
 use ecbs_serial::shell;
 use ecbs_serial::{BeforeExpand, EcbsConfig, Expander, HlNode, Problem};
@@ -160,43 +160,25 @@ pub fn search(
             ex
         })
         .collect();
-    let figures = std::thread::scope(|s| {
-        let handles: Vec<_> = expanders
-            .iter_mut()
-            .enumerate()
-            .map(|(me, ex)| {
-                let race = &race;
-                s.spawn(move || {
-                    let mut entrant = Entrant {
-                        me,
-                        race,
-                        expanded: 0,
-                        nodes: 0,
-                        bytes: 0,
-                        gave_up: false,
-                        figures: ThreadStats::default(),
-                    };
-                    let mut own = Stats::default();
-                    let outcome = run_with(ex, budget, &mut own, &mut entrant);
-                    let root = (me == 0).then_some((own.root_conflicts, own.phase_ms.root));
-                    if !entrant.gave_up {
-                        race.finish(outcome, own);
-                    }
-                    (ThreadStats { expanded: ex.counters.expanded, ..entrant.figures }, root)
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().expect("a portfolio thread panicked")).collect::<Vec<_>>()
+    let figures = on_threads(&mut expanders, |me, ex| {
+        let mut entrant = Entrant {
+            me,
+            race: &race,
+            expanded: 0,
+            nodes: 0,
+            bytes: 0,
+            gave_up: false,
+            figures: ThreadStats::default(),
+        };
+        let mut own = Stats::default();
+        let outcome = run_with(ex, budget, &mut own, &mut entrant);
+        let root = own.phase_ms.root.filter(|_| me == 0).map(|ms| RootFigures { ms, conflicts: own.root_conflicts });
+        if !entrant.gave_up {
+            race.finish(outcome, own);
+        }
+        (ThreadStats { expanded: ex.counters.expanded, ..entrant.figures }, root)
     });
-    let (per_thread, roots): (Vec<_>, Vec<_>) = figures.into_iter().unzip();
-    if let Some((conflicts, ms)) = roots.into_iter().flatten().next() {
-        stats.root_conflicts = conflicts;
-        stats.phase_ms.root = ms;
-    }
-    for ex in &expanders {
-        shell::add_counters(stats, ex);
-    }
-    stats.per_thread = per_thread;
+    record_threads(stats, &expanders, figures);
     stats.peak_nodes = race.peak_nodes.load(Relaxed);
     stats.peak_node_bytes = race.peak_bytes.load(Relaxed);
     let (outcome, winner) = race.result.into_inner().expect("a thread that does not give up records its end");

@@ -5,7 +5,7 @@
 //! children away by the distribution rule.
 
 use crate::bound::{Finish, Shared};
-use crate::{Distribution, DpConfig, thread_seed};
+use crate::{Distribution, DpConfig, RootFigures, on_threads, record_threads, thread_seed};
 use ecbs_serial::shell;
 use ecbs_serial::{Expander, Expansion, FocalQueue, HlNode, Problem, PushNode};
 use lowlevel::{Failure, threshold_of};
@@ -18,13 +18,6 @@ use std::time::{Duration, Instant};
 
 /// How long an idle thread sleeps before it looks at the budget again.
 const IDLE_WAIT: Duration = Duration::from_millis(10);
-
-/// How thread 0 built the root: its time and conflicts.
-#[derive(Copy, Clone, Debug, Default, PartialEq)]
-pub struct RootFigures {
-    pub ms: f64,
-    pub conflicts: u64,
-}
 
 /// DP-ECBS on `problem` under `rule` (not [`Distribution::Portfolio`], which is a solver
 /// of its own), with `config.threads` workers; fills in `stats` and returns the outcome.
@@ -39,26 +32,8 @@ pub fn search(
     let threads = config.threads.max(1);
     let shared = Shared::new(threads);
     let mut expanders: Vec<Expander> = (0..threads).map(|_| shell::expander(problem.clone(), &config.ecbs)).collect();
-    let per_thread = std::thread::scope(|s| {
-        let handles: Vec<_> = expanders
-            .iter_mut()
-            .enumerate()
-            .map(|(i, ex)| {
-                let shared = &shared;
-                s.spawn(move || work(i, shared, ex, budget, rule, config.seed))
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
-    });
-    let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
-    if let Some(root) = roots.into_iter().flatten().next() {
-        stats.root_conflicts = root.conflicts;
-        stats.phase_ms.root = Some(root.ms);
-    }
-    for ex in &expanders {
-        shell::add_counters(stats, ex);
-    }
-    stats.per_thread = per_thread;
+    let figures = on_threads(&mut expanders, |i, ex| work(i, &shared, ex, budget, rule, config.seed));
+    record_threads(stats, &expanders, figures);
     stats.peak_nodes = shared.peak_live.load(Relaxed);
     stats.peak_node_bytes = shared.peak_bytes.load(Relaxed);
     match shared.take_finish() {
