@@ -13,6 +13,7 @@ pub mod movingai;
 pub mod solution;
 pub mod solution_file;
 pub mod solver;
+pub mod stats;
 pub mod validate;
 
 pub use grid::{Cell, Grid};

@@ -1,0 +1,152 @@
+//! What a run measured ([`Stats`]), with the figures of a parallel solver's threads,
+//! of each phase's time, of PB-ECBS's parallel phase and of the improvement after the
+//! search. One definition serves JSON and CSV alike.
+
+#[cfg(doc)]
+use crate::solver::Solver;
+use crate::solver::Status;
+use serde::{Deserialize, Serialize};
+
+/// Per-thread figures of a parallel solver.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ThreadStats {
+    pub expanded: u64,
+    pub sent: u64,
+    pub received: u64,
+    pub idle_ms: f64,
+}
+
+/// What a run measured. One definition serves JSON and CSV alike.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    pub solver: String,
+    pub status: Option<Status>,
+    pub agents: usize,
+    pub w: f64,
+    pub threads: usize,
+    pub runtime_ms: f64,
+    pub hl_expanded: u64,
+    pub hl_generated: u64,
+    pub ll_searches: u64,
+    pub ll_expanded: u64,
+    pub ll_generated: u64,
+    /// Bypasses adopted (a child's path taken into its parent instead of a split).
+    pub bypasses: u64,
+    pub soc: Option<u64>,
+    pub makespan: Option<u64>,
+    /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.
+    pub lb: Option<u64>,
+    /// Conflicts at the root node.
+    pub root_conflicts: u64,
+    /// The most high-level nodes held at once.
+    pub peak_nodes: u64,
+    /// The most estimated bytes of high-level nodes held at once.
+    pub peak_node_bytes: u64,
+    /// Wall-clock time spent per phase, in ms.
+    pub phase_ms: PhaseTimes,
+    pub per_thread: Vec<ThreadStats>,
+    /// What the improvement after the search did (runs with one only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve: Option<ImproveFigures>,
+    /// What PB-ECBS's parallel phase did (its runs only, once the search has started).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pb: Option<PbFigures>,
+}
+
+/// Wall-clock time of each phase a run went through, in ms (`None`: the run had no such
+/// phase). In JSON an object with one key per phase it had, as the names here.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PhaseTimes {
+    /// PB-ECBS: the parallel bypass rounds (searches and acceptance).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bypass: Option<f64>,
+    /// PB-ECBS: the serial part of `bypass`, the acceptance checks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bypass_accept: Option<f64>,
+    /// PB-ECBS: the parallel conflict recounts after the rounds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub counting: Option<f64>,
+    /// Building the distance tables.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distances: Option<f64>,
+    /// The improvement after the search, its distance tables included when it built them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub improve: Option<f64>,
+    /// Building the root node.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root: Option<f64>,
+}
+
+/// What PB-ECBS's parallel bypass phase did in one run.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PbFigures {
+    /// Popped nodes on which the phase ran (conflicts `>= alpha`).
+    pub phases: u64,
+    /// Bypass rounds over all phases.
+    pub rounds: u64,
+    /// Low-level searches started by the phase.
+    pub searches: u64,
+    /// Candidate paths adopted.
+    pub accepted: u64,
+    /// Candidates rejected because the node would exceed `floor(w * LB_min)` or the path
+    /// `floor(w * lbs[a])`.
+    pub over_bound: u64,
+    /// Candidates rejected because the agent's conflicts would not fall (or no path).
+    pub not_better: u64,
+    /// Node conflicts resolved by the phase (before minus after, summed).
+    pub conflicts_resolved: u64,
+    /// Searches and adoptions of the first phase (the root's, if it has `>= alpha`
+    /// conflicts).
+    pub first_phase_searches: u64,
+    pub first_phase_accepted: u64,
+    /// Low-level searches and expansions of the root (built in parallel batches).
+    pub root_searches: u64,
+    pub root_ll_expanded: u64,
+    /// Low-level expansions of the phase's searches (the parallel part).
+    pub bypass_ll_expanded: u64,
+    /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier
+    /// phase adopted too few of its candidates (`PbConfig::min_yield`).
+    #[serde(default)]
+    pub skipped: u64,
+}
+
+/// The improvement after the search (the `improve` crate): `soc` is the improved SOC.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ImproveFigures {
+    /// The search's SOC.
+    pub soc_before: u64,
+    /// Replanning attempts, and how many lowered the SOC.
+    pub tried: u64,
+    pub kept: u64,
+    /// Expansions of the replanning searches (not in `ll_expanded`, the search's).
+    #[serde(default)]
+    pub expanded: u64,
+    /// Attempts that came out cheaper but whose new paths collided with those of a group
+    /// committed before them in the same parallel round (they keep their old paths).
+    #[serde(default)]
+    pub clashed: u64,
+    /// The threads it ran on (1 also when the OS refused more; 0 in figures from before
+    /// this field).
+    #[serde(default)]
+    pub threads: u64,
+    /// Whether the distance tables came from the search ([`Solver::take_handoff`])
+    /// instead of being built again within the improvement's time.
+    #[serde(default)]
+    pub reused_tables: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_times_read_and_write_as_the_map_they_were() {
+        let t = PhaseTimes { distances: Some(1.5), root: Some(2.0), ..PhaseTimes::default() };
+        assert_eq!(serde_json::to_string(&t).unwrap(), r#"{"distances":1.5,"root":2.0}"#);
+        let old = r#"{"bypass":1.0,"bypass_accept":0.5,"counting":2.0,"distances":3.0,"improve":4.0,"root":5.0}"#;
+        let back: PhaseTimes = serde_json::from_str(old).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), old);
+        assert_eq!(serde_json::from_str::<PhaseTimes>("{}").unwrap(), PhaseTimes::default());
+    }
+}
