@@ -12,7 +12,7 @@
 //! its shortest paths when it would pass, planned in a random order, or the agents that
 //! cross its goal after it could be there, planned after it.
 //!
-//! On more than one thread the groups are replanned in rounds ([`crate::round`]):
+//! On more than one thread the groups are replanned in rounds (the `round` module):
 //! disjoint groups in parallel against the plan as the round began, committed in order.
 
 use crate::reserve::Reservations;
@@ -30,7 +30,7 @@ use rand_core::SeedableRng;
 // no better.
 pub const SEARCH_EXPANSIONS: u64 = 40_000;
 
-/// The default group size ([`ImproveConfig::group`]).
+/// The default group size ([`ImproveConfig::group`](crate::ImproveConfig::group)).
 pub const DEFAULT_GROUP: usize = 8;
 
 /// The improvement ends early after `STALE_TRIES_PER_AGENT * agents + 1000` groups in a
@@ -78,8 +78,8 @@ pub(crate) fn cost(path: &[Cell]) -> u64 {
 pub struct Replanning {
     /// The most agents replanned together (at least 1).
     pub group: usize,
-    /// Threads (at least 1): on N > 1, rounds of `16 N` groups replanned at once (see
-    /// [`Round`]).
+    /// Threads (at least 1): on N > 1, rounds of `16 N` groups replanned at once (the
+    /// `round` module).
     pub threads: usize,
     pub seed: u64,
 }
