@@ -272,7 +272,8 @@ mod tests {
         argv.extend(spec_args(&spec, 2.5));
         let w = <Wrap as clap::Parser>::try_parse_from(argv).unwrap();
         assert_eq!((w.one.spec, w.one.time_limit), (spec, 2.5));
-        let bad = ["x", "--corner", "100", "--seed", "1", "--time-limit", "1", "--spec", r#"{"algo": "ecbs", "alpha": 3}"#];
+        let bad =
+            ["x", "--corner", "100", "--seed", "1", "--time-limit", "1", "--spec", r#"{"algo": "ecbs", "alpha": 3}"#];
         assert!(<Wrap as clap::Parser>::try_parse_from(bad).is_err());
     }
 

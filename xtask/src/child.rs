@@ -143,7 +143,6 @@ pub fn tail(text: &str, n: usize) -> String {
     lines[lines.len().saturating_sub(n)..].join(" | ")
 }
 
-
 /// Facts about the machine and the tree, recorded with every run.
 #[derive(Clone, Debug, Default)]
 pub struct Environment {

@@ -8,17 +8,16 @@
 //! crate holds only the coordination.
 
 mod bound;
+mod portfolio;
 mod worker;
 
-use bound::{Finish, Shared};
-use ecbs_serial::ecbs::{precheck, record_solution, solution_of};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, Kept, Problem};
-use mapf_core::{Budget, Instance, Outcome, SolveReport, Solver, Stats};
-use std::sync::Arc;
-use std::time::Instant;
+use ecbs_serial::shell::{self, Shell};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander};
+use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver, Stats, ThreadStats};
+use serde::{Deserialize, Serialize};
 
 /// Where a thread sends the children of a node it expands.
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Distribution {
     /// Each child to a uniformly random thread (itself included), seeded per thread from
@@ -41,20 +40,14 @@ pub enum Distribution {
     /// solution), and whichever thread first pops a conflict-free node within its bound
     /// ends the run. Thread 0's search is serial ECBS's; its pace is not when the threads
     /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
-    /// (Not one of the paper's rules.)
+    /// (Not one of the paper's rules; it runs as a solver of its own, `portfolio`.)
     #[default]
     Portfolio,
 }
 
-/// A portfolio helper splits on one of the node's this many earliest conflicts (0: any
-/// of them). On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the
-/// portfolio solved 7 of 10 with 0 and 6 with 4 (the seeded hash of edaf5c4); serial
-/// ECBS solves 3 in 60 s.
-pub const PORTFOLIO_FIRST: usize = 0;
-
 impl Distribution {
     pub const ALL: [Distribution; 4] =
-        [Distribution::Portfolio, Distribution::Deterministic, Distribution::Random, Distribution::Leader];
+        [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio];
 
     /// The name in experiment files, records and on command lines (as serde writes it).
     pub fn name(self) -> &'static str {
@@ -69,7 +62,15 @@ impl Distribution {
     pub fn parse(s: &str) -> Option<Distribution> {
         Distribution::ALL.into_iter().find(|d| d.name() == s)
     }
+}
 
+/// A portfolio helper splits on one of the node's this many earliest conflicts (0: any
+/// of them).
+// On random-32-32-20 with 400 agents (random-1 to -10, 30 s, 2 threads) the portfolio
+// solved 7 of 10 with 0 and 6 with 4; serial ECBS solves 3 in 60 s.
+pub const PORTFOLIO_FIRST: usize = 0;
+
+impl Distribution {
     /// How thread `me` chooses the conflict it splits on under this rule, given the
     /// configuration's own choice (thread 0's, and every thread's under the other rules).
     /// A portfolio helper's seed is `me`, mixed with the configured seed if thread 0 is
@@ -87,6 +88,37 @@ impl Distribution {
     }
 }
 
+/// How thread 0 built the root: its time and conflicts.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+struct RootFigures {
+    ms: f64,
+    conflicts: u64,
+}
+
+/// Runs `work(i, expander i)` on a scoped thread per expander (so none outlives the
+/// call) and returns what each returned, in thread order.
+fn on_threads<T: Send>(expanders: &mut [Expander], work: impl Fn(usize, &mut Expander) -> T + Sync) -> Vec<T> {
+    let work = &work;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = expanders.iter_mut().enumerate().map(|(i, ex)| s.spawn(move || work(i, ex))).collect();
+        handles.into_iter().map(|h| h.join().expect("a DP-ECBS thread panicked")).collect()
+    })
+}
+
+/// Fills in `stats` from the threads' figures (thread 0's root among them, if it built
+/// one) and every expander's work.
+fn record_threads(stats: &mut Stats, expanders: &[Expander], figures: Vec<(ThreadStats, Option<RootFigures>)>) {
+    let (per_thread, roots): (Vec<_>, Vec<_>) = figures.into_iter().unzip();
+    if let Some(root) = roots.into_iter().flatten().next() {
+        stats.root_conflicts = root.conflicts;
+        stats.phase_ms.root = Some(root.ms);
+    }
+    for ex in expanders {
+        shell::add_counters(stats, ex);
+    }
+    stats.per_thread = per_thread;
+}
+
 /// Thread `me`'s own seed from a run's `seed` (distinct for distinct threads).
 fn thread_seed(seed: u64, me: usize) -> u64 {
     seed ^ (me as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -101,13 +133,14 @@ pub struct DpConfig {
     /// the portfolio rule the trees share the cores).
     pub threads: usize,
     pub distribution: Distribution,
-    /// The seed of the random rule.
+    /// The seed of [`Distribution::Random`] (each thread draws from its own generator,
+    /// seeded from this and its index); the other rules do not use it.
     pub seed: u64,
 }
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::Portfolio, seed: 0 }
+        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::default(), seed: 0 }
     }
 }
 
@@ -115,12 +148,12 @@ impl Default for DpConfig {
 #[derive(Clone, Debug, Default)]
 pub struct DpEcbs {
     pub config: DpConfig,
-    kept: Kept,
+    handoff: HandoffSlot,
 }
 
 impl DpEcbs {
     pub fn new(config: DpConfig) -> DpEcbs {
-        DpEcbs { config, kept: Kept::default() }
+        DpEcbs { config, handoff: HandoffSlot::default() }
     }
 }
 
@@ -129,88 +162,37 @@ impl Solver for DpEcbs {
         "dp-ecbs".into()
     }
 
-    fn keep_handoff(&mut self, keep: bool) {
-        self.kept.keep(keep);
-    }
-
-    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
-        self.kept.take()
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        Some(&mut self.handoff)
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
-        let started = Instant::now();
         let cfg = &self.config;
         let threads = cfg.threads.max(1);
-        let mut stats =
-            Stats { solver: self.name(), agents: instance.num_agents(), w: cfg.ecbs.w, threads, ..Stats::default() };
-        self.kept.after_run(None);
-        let outcome = match precheck(instance, cfg.ecbs.w, budget) {
-            Some(o) => o,
-            None => {
-                let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), cfg.ecbs.w).with_greed(cfg.ecbs.ll_greed));
-                stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
-                self.kept.after_run(Some(&problem));
-                let shared = Shared::new(threads);
-                let rule = cfg.distribution;
-                let seed = cfg.seed;
-                let mut expanders: Vec<Expander> = (0..threads)
-                    .map(|i| {
-                        let mut ex = Expander::new(problem.clone(), cfg.ecbs.bypass, cfg.ecbs.ll_effort_cap);
-                        ex.choice = rule.choice(i, cfg.ecbs.choice);
-                        ex
-                    })
-                    .collect();
-                let per_thread = std::thread::scope(|s| {
-                    let handles: Vec<_> = expanders
-                        .iter_mut()
-                        .enumerate()
-                        .map(|(i, ex)| {
-                            let shared = &shared;
-                            s.spawn(move || worker::work(i, shared, ex, budget, rule, seed))
-                        })
-                        .collect();
-                    handles.into_iter().map(|h| h.join().expect("a DP-ECBS worker panicked")).collect::<Vec<_>>()
-                });
-                let (per_thread, roots): (Vec<_>, Vec<_>) = per_thread.into_iter().unzip();
-                if let Some(root) = roots.into_iter().flatten().next() {
-                    stats.root_conflicts = root.conflicts;
-                    stats.phase_ms.insert("root".into(), root.ms);
-                }
-                for ex in &expanders {
-                    let ll = ex.ll_counters();
-                    stats.ll_expanded += ll.expanded;
-                    stats.ll_generated += ll.generated;
-                    stats.ll_searches += ex.counters.ll_searches;
-                    stats.hl_expanded += ex.counters.expanded;
-                    stats.hl_generated += ex.counters.generated;
-                    stats.bypasses += ex.counters.bypasses;
-                }
-                stats.per_thread = per_thread;
-                stats.peak_nodes = shared.peak_live.load(std::sync::atomic::Ordering::Relaxed);
-                stats.peak_node_bytes = shared.peak_bytes.load(std::sync::atomic::Ordering::Relaxed);
-                match shared.take_finish() {
-                    Some(Finish::Solved(node, lb)) => {
-                        let sol = solution_of(&node);
-                        record_solution(&mut stats, instance, &sol, lb);
-                        Outcome::Solved(sol)
-                    }
-                    Some(Finish::Stopped(s)) => s.into(),
-                    Some(Finish::Exhausted) => Outcome::Infeasible("the search space is exhausted".into()),
-                    Some(Finish::NoRoot) => Outcome::Infeasible("an agent has no path at the root".into()),
-                    None => unreachable!("every worker ends only after a finish is recorded"),
-                }
+        let shell = Shell { name: self.name(), config: &cfg.ecbs, threads, handoff: &mut self.handoff };
+        shell.solve(instance, budget, |tables, stats| {
+            let problem = tables.build(stats);
+            match cfg.distribution {
+                Distribution::Portfolio => portfolio::search(&problem, &cfg.ecbs, threads, budget, stats),
+                rule => worker::search(&problem, cfg, rule, budget, stats),
             }
-        };
-        stats.status = Some(outcome.status());
-        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
-        SolveReport { outcome, stats }
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn names_parse_back_and_match_serde() {
+        for d in Distribution::ALL {
+            assert_eq!(Distribution::parse(d.name()), Some(d));
+            assert_eq!(serde_json::to_string(&d).unwrap(), format!("\"{}\"", d.name()));
+        }
+        assert_eq!(Distribution::parse("Portfolio"), None);
+        assert_eq!(Distribution::default(), Distribution::Portfolio);
+    }
 
     #[test]
     fn portfolio_threads_split_in_orders_of_their_own() {

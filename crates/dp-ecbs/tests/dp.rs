@@ -12,8 +12,8 @@ use std::sync::Arc;
 use test_support::reference::ExactSolver;
 use test_support::tiny::{generated, tiny_generated};
 
-fn dp(threads: usize, distribution: Distribution, w: f64) -> DpEcbs {
-    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution, seed: 0 })
+fn dp(threads: usize, distribution: Distribution, seed: u64, w: f64) -> DpEcbs {
+    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution, seed })
 }
 
 /// Checks a report: a solution is valid and within its own bound.
@@ -33,8 +33,8 @@ fn one_thread_equals_serial_ecbs() {
         let Some(inst) = generated(12, 12, 0.2, 12 + seed as usize, seed) else { continue };
         let budget = Budget::unlimited().with_expansions(3_000);
         let serial = Ecbs::new(EcbsConfig::default()).solve(&inst, &budget);
-        for d in [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio] {
-            let r = dp(1, d, 2.0).solve(&inst, &budget);
+        for d in Distribution::ALL {
+            let r = dp(1, d, seed, 2.0).solve(&inst, &budget);
             check_report(&inst, &r, 2.0);
             assert_eq!(r.outcome.status(), serial.outcome.status(), "{}", inst.name);
             assert_eq!(r.stats.soc, serial.stats.soc, "{}", inst.name);
@@ -43,7 +43,7 @@ fn one_thread_equals_serial_ecbs() {
             assert_eq!(r.stats.hl_generated, serial.stats.hl_generated, "{}", inst.name);
             assert_eq!(r.stats.ll_expanded, serial.stats.ll_expanded, "{}", inst.name);
             assert_eq!(r.stats.root_conflicts, serial.stats.root_conflicts, "{}", inst.name);
-            assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
+            assert!(r.stats.phase_ms.root.is_some(), "{}: the root's time is reported", inst.name);
             assert_eq!(r.outcome.solution(), serial.outcome.solution(), "{}", inst.name);
         }
         compared += 1;
@@ -58,13 +58,12 @@ fn parallel_runs_solve_and_stay_in_bound() {
     for seed in 0..6 {
         let inst = generated(16, 16, 0.15, 40, seed).expect("instance");
         for threads in [2, 3, 8] {
-            for d in [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio]
-            {
-                let r = dp(threads, d, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
+            for d in Distribution::ALL {
+                let r = dp(threads, d, seed, 1.5).solve(&inst, &Budget::unlimited().with_expansions(20_000));
                 assert_eq!(r.outcome.status(), Status::Solved, "{} threads={threads} {d:?}", inst.name);
                 check_report(&inst, &r, 1.5);
                 assert_eq!(r.stats.per_thread.len(), threads);
-                assert!(r.stats.phase_ms.contains_key("root"), "{}: the root's time is reported", inst.name);
+                assert!(r.stats.phase_ms.root.is_some(), "{}: the root's time is reported", inst.name);
                 let sum: u64 = r.stats.per_thread.iter().map(|t| t.expanded).sum();
                 assert_eq!(sum, r.stats.hl_expanded);
                 let sent: u64 = r.stats.per_thread.iter().map(|t| t.sent).sum();
@@ -86,7 +85,7 @@ fn unreachable_goal_is_infeasible_at_any_thread_count() {
     let grid = Arc::new(Grid::from_ascii("..@..\n..@.."));
     let inst = Instance::from_coords("walled", "w.map", grid, &[(0, 0), (4, 1)], &[(4, 0), (3, 1)]).unwrap();
     for threads in [1, 2, 8] {
-        let r = dp(threads, Distribution::Deterministic, 2.0).solve(&inst, &Budget::unlimited());
+        let r = dp(threads, Distribution::Deterministic, 0, 2.0).solve(&inst, &Budget::unlimited());
         assert_eq!(r.outcome.status(), Status::Infeasible);
     }
 }
@@ -99,9 +98,9 @@ proptest! {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
-            let d = [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio][rule];
+            let d = Distribution::ALL[rule];
             let cap = if matches!(exact.outcome, Outcome::Infeasible(_)) { 300 } else { 5_000 };
-            let r = dp(threads, d, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
+            let r = dp(threads, d, 7, w).solve(&inst, &Budget::unlimited().with_expansions(cap));
             check_report(&inst, &r, w);
             // A thread may start one expansion after another reached the cap.
             prop_assert!(r.stats.hl_expanded <= cap + threads as u64);
@@ -139,7 +138,7 @@ fn stress_many_short_eight_thread_runs() {
             2 => Distribution::Leader,
             _ => Distribution::Portfolio,
         };
-        let r = dp(8, d, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
+        let r = dp(8, d, seed, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
         check_report(&inst, &r, 1.0 + (seed % 5) as f64 * 0.25);
         assert!(r.stats.hl_expanded <= cap + 8, "{}: {} expansions over cap {cap}", inst.name, r.stats.hl_expanded);
         match r.outcome.status() {

@@ -3,13 +3,12 @@
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.
 
-use crate::expand::{Expander, Expansion, Kept, Problem};
+use crate::expand::{Expander, Expansion};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
+use crate::shell::{self, Shell};
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{Budget, Instance, Limit, Outcome, Solution, SolveReport, Solver, Stats, Stop};
-use std::sync::Arc;
-use std::time::Instant;
+use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver, Stats, Stop};
 
 /// Parameters of ECBS.
 #[derive(Clone, Debug, PartialEq)]
@@ -54,45 +53,13 @@ impl Default for EcbsConfig {
 #[derive(Clone, Debug, Default)]
 pub struct Ecbs {
     pub config: EcbsConfig,
-    kept: Kept,
+    handoff: HandoffSlot,
 }
 
 impl Ecbs {
     pub fn new(config: EcbsConfig) -> Ecbs {
-        Ecbs { config, kept: Kept::default() }
+        Ecbs { config, handoff: HandoffSlot::default() }
     }
-}
-
-/// Checks that make a run pointless: returns the outcome to report instead. A memory
-/// budget that the distance tables alone would fill ends the run here, before they are
-/// built.
-pub fn precheck(instance: &Instance, w: f64, budget: &Budget) -> Option<Outcome> {
-    let bad = instance.unreachable_agents();
-    if !bad.is_empty() {
-        let shown: Vec<String> = bad.iter().take(10).map(|a| a.to_string()).collect();
-        let more = if bad.len() > 10 { format!(" and {} more", bad.len() - 10) } else { String::new() };
-        return Some(Outcome::Infeasible(format!(
-            "goal not reachable from start for agent(s) {}{more}",
-            shown.join(", ")
-        )));
-    }
-    debug_assert!(w >= 1.0 && w.is_finite(), "w is checked by the caller");
-    if budget.max_memory_bytes.is_some_and(|cap| Problem::estimated_fixed_bytes(instance) >= cap) {
-        return Some(Outcome::ResourceLimit(Limit::Memory));
-    }
-    None
-}
-
-/// The solution of a conflict-free node, trimmed.
-pub fn solution_of(node: &HlNode) -> Solution {
-    Solution::new(node.paths.iter().map(|p| p.to_vec()).collect())
-}
-
-/// Fills the solution fields of `stats`.
-pub fn record_solution(stats: &mut Stats, instance: &Instance, solution: &Solution, lb: u64) {
-    stats.soc = solution.soc(&instance.goals);
-    stats.makespan = solution.makespan(&instance.goals);
-    stats.lb = Some(lb);
 }
 
 impl Solver for Ecbs {
@@ -100,47 +67,18 @@ impl Solver for Ecbs {
         "ecbs".into()
     }
 
-    fn keep_handoff(&mut self, keep: bool) {
-        self.kept.keep(keep);
-    }
-
-    fn take_handoff(&mut self) -> Option<mapf_core::Handoff> {
-        self.kept.take()
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        Some(&mut self.handoff)
     }
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
-        let started = Instant::now();
-        let mut stats = Stats {
-            solver: self.name(),
-            agents: instance.num_agents(),
-            w: self.config.w,
-            threads: 1,
-            ..Stats::default()
-        };
-        self.kept.after_run(None);
-        let outcome = match precheck(instance, self.config.w, budget) {
-            Some(o) => o,
-            None => {
-                let t = Instant::now();
-                let problem = Arc::new(Problem::new(instance.clone(), self.config.w).with_greed(self.config.ll_greed));
-                stats.phase_ms.insert("distances".into(), t.elapsed().as_secs_f64() * 1e3);
-                self.kept.after_run(Some(&problem));
-                let mut ex = Expander::new(problem, self.config.bypass, self.config.ll_effort_cap);
-                ex.choice = self.config.choice;
-                let o = run(&mut ex, budget, &mut stats);
-                let ll = ex.ll_counters();
-                stats.ll_expanded = ll.expanded;
-                stats.ll_generated = ll.generated;
-                stats.ll_searches = ex.counters.ll_searches;
-                stats.hl_expanded = ex.counters.expanded;
-                stats.hl_generated = ex.counters.generated;
-                stats.bypasses = ex.counters.bypasses;
-                o
-            }
-        };
-        stats.status = Some(outcome.status());
-        stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
-        SolveReport { outcome, stats }
+        let shell = Shell { name: self.name(), config: &self.config, threads: 1, handoff: &mut self.handoff };
+        shell.solve(instance, budget, |tables, stats| {
+            let mut ex = shell::expander(tables.build(stats), &self.config);
+            let outcome = run(&mut ex, budget, stats);
+            shell::add_counters(stats, &ex);
+            outcome
+        })
     }
 }
 
@@ -157,6 +95,15 @@ pub trait BeforeExpand {
     /// Approximate bytes of the step's own scratch space, which the memory budget counts.
     fn bytes(&self) -> u64 {
         0
+    }
+
+    /// The loop's budget check, once per iteration before a node is popped: `ex` has
+    /// made `ex.counters.expanded` expansions and the queue holds `_nodes` nodes of
+    /// `node_bytes` estimated bytes. By default the budget's own check of this loop's
+    /// expansions and bytes (the expander's, the step's and the nodes'); a search of
+    /// several loops that share one budget counts them all here.
+    fn check(&mut self, budget: &Budget, ex: &Expander, _nodes: usize, node_bytes: u64) -> Result<(), Stop> {
+        budget.check_held(ex.counters.expanded, || ex.held_bytes() + self.bytes() + node_bytes)
     }
 
     /// Builds the root in place of [`Expander::root`] (`None`: the expander's). It must
@@ -191,9 +138,9 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
     let root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
         Ok(r) => r,
         Err(Failure::Stopped(s)) => return s.into(),
-        Err(Failure::NoPath) => return Outcome::Infeasible("an agent has no path at the root".into()),
+        Err(Failure::NoPath) => return Outcome::Infeasible(Infeasibility::NoRootPath),
     };
-    stats.phase_ms.insert("root".into(), t.elapsed().as_secs_f64() * 1e3);
+    stats.phase_ms.root = Some(t.elapsed().as_secs_f64() * 1e3);
     stats.root_conflicts = root.conflicts.len() as u64;
     let mut queue: FocalQueue<HlNode> = FocalQueue::new();
     let mut bytes = root.bytes();
@@ -201,9 +148,9 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
     queue.push_node(root);
     let stop = loop {
         let Some(lb_min) = queue.lb_min() else {
-            break Outcome::Infeasible("the search space is exhausted".into());
+            break Outcome::Infeasible(Infeasibility::Exhausted);
         };
-        if let Err(s) = budget.check_held(ex.counters.expanded, || ex.held_bytes() + hook.bytes() + bytes) {
+        if let Err(s) = hook.check(budget, ex, queue.len(), bytes) {
             break s.into();
         }
         let threshold = threshold_of(w, lb_min);
@@ -220,9 +167,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         }
         if node.conflicts.is_empty() {
             if node.cost <= threshold {
-                let sol = solution_of(&node);
-                record_solution(stats, &instance, &sol, lb_min);
-                break Outcome::Solved(sol);
+                break shell::solved(stats, &instance, &node, lb_min);
             }
             // Unreachable while the invariant holds; never return a node that the bound
             // does not certify.

@@ -6,19 +6,20 @@
 //! An [`Expander`] owns one thread's scratch space (focal search, constraint set, CAT),
 //! so the parallel solvers run one per thread over shared [`Problem`] data.
 
+use crate::bypass::{self, Admission};
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use lowlevel::{
     Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of,
 };
-use mapf_core::{Budget, Cell, Instance, Stop};
+use mapf_core::{Budget, Cell, Handoff, Instance, Stop};
 use std::sync::Arc;
 
 /// Read-only data every thread shares: the instance and the distance tables.
 #[derive(Debug)]
 pub struct Problem {
     pub instance: Instance,
-    /// One table per agent's goal, shared (a solver may hand them on: [`Kept`]).
+    /// One table per agent's goal, shared (a solver may hand them on: [`Problem::handoff`]).
     pub dist: Arc<Vec<DistTable>>,
     pub w: f64,
     /// [`lowlevel::Query::greed`] of every low-level search (0 unless
@@ -52,36 +53,14 @@ impl Problem {
         self.fixed_bytes
     }
 
+    /// The distance tables, for the step after the search ([`mapf_core::Solver::take_handoff`]).
+    pub fn handoff(&self) -> Handoff {
+        Handoff { tables: self.dist.clone() }
+    }
+
     /// [`Problem::fixed_bytes`] of `instance`, known before the tables are built.
     pub fn estimated_fixed_bytes(instance: &Instance) -> u64 {
         lowlevel::table_bytes(instance.grid.num_cells()) as u64 * instance.num_agents() as u64
-    }
-}
-
-/// What a solver of the ECBS family keeps for the step after a run
-/// ([`mapf_core::Solver::keep_handoff`]): the run's distance tables, when asked to.
-#[derive(Clone, Debug, Default)]
-pub struct Kept {
-    keep: bool,
-    tables: Option<Arc<Vec<DistTable>>>,
-}
-
-impl Kept {
-    pub fn keep(&mut self, keep: bool) {
-        self.keep = keep;
-        if !keep {
-            self.tables = None;
-        }
-    }
-
-    /// Records the run's tables: with `None` as a run starts (so that a run that builds
-    /// none hands over nothing stale), then with the run's `problem` once it is built.
-    pub fn after_run(&mut self, problem: Option<&Problem>) {
-        self.tables = if self.keep { problem.map(|p| p.dist.clone()) } else { None };
-    }
-
-    pub fn take(&mut self) -> Option<mapf_core::Handoff> {
-        self.tables.take().map(|t| t as mapf_core::Handoff)
     }
 }
 
@@ -340,18 +319,12 @@ impl Expander {
             conflicts.extend(conflicts_of(agent, &new_path, &node.paths, cat));
             conflicts.sort_unstable();
             let lb_a = found.lb.max(node.lbs[a]);
-            let cost = node.cost - (node.paths[a].len() as u64 - 1) + found.cost as u64;
+            let cost = node.cost_with(a, found.cost as u64);
             self.counters.generated += 1;
-            // Bypass keeps two bounds: the node stays in FOCAL (`cost <= w * LB_min`), and
-            // the path stays within w of the node's own bound for `a`, so that every node
-            // keeps `cost_i <= w * lbs_i` for each agent and hence `cost <= w * lb`. Without
-            // the second, children inherit a path over its agent's bound and can end with
-            // `cost > w * lb` (found by the property tests; see
-            // `bypass_keeps_soc_within_w_times_lb`).
+            let fewer = || (node.conflicts.len(), conflicts.len());
             if self.bypass
-                && cost <= threshold
-                && found.cost as u64 <= threshold_of(self.problem.w, node.lbs[a] as u64)
-                && conflicts.len() < node.conflicts.len()
+                && let Admission::Adopt { .. } =
+                    bypass::admit(&node, a, found.cost as u64, self.problem.w, threshold, fewer)
             {
                 // Adopt the path: it satisfies the node's own constraints too (they are a
                 // subset of the child's). The node's lower bound for `a` stays.

@@ -1,9 +1,13 @@
-//! The solver vocabulary shared by every crate: the [`Solver`] trait, one [`Budget`]
-//! that bounds a run, the [`Outcome`] that says what happened, and serializable
-//! [`Stats`] (style.md: results say what happened; limits are one value).
+//! The solver vocabulary shared by every crate: the [`Solver`] trait and the
+//! [`Handoff`] a run may pass to the step after it, one [`Budget`] that bounds a run,
+//! and the [`Outcome`] that says what happened, with the serializable [`Stats`]
+//! ([`crate::stats`]) beside it (style.md: results say what happened; limits are one
+//! value).
 
+use crate::dist::DistTable;
 use crate::instance::Instance;
 use crate::solution::Solution;
+pub use crate::stats::{AutoChoice, ImproveFigures, PbFigures, PhaseTimes, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,22 +20,72 @@ pub trait Solver {
     /// Solves `instance` within `budget`.
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport;
 
+    /// Where the solver keeps what a run hands to the step after it ([`Handoff`]), if it
+    /// ever hands anything over (by default it does not). A solver that does returns its
+    /// slot here and fills it with [`HandoffSlot::offer`]; `keep_handoff` and
+    /// `take_handoff` then work through it.
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        None
+    }
+
     /// Asks the solver to keep, after each run from now on, what a step after it on the
     /// same instance may reuse ([`Handoff`]); `false` stops that and drops what is kept.
-    /// By default nothing is ever kept.
-    fn keep_handoff(&mut self, _keep: bool) {}
+    fn keep_handoff(&mut self, keep: bool) {
+        if let Some(slot) = self.handoff_slot() {
+            slot.keep(keep);
+        }
+    }
 
     /// What the last run kept for the next step, taken (`None`: nothing kept).
     fn take_handoff(&mut self) -> Option<Handoff> {
-        None
+        self.handoff_slot()?.take()
     }
 }
 
-/// What a finished run hands to a step after it on the same instance, opaque here: the
-/// ECBS family hand over their per-goal distance tables (`Vec<lowlevel::DistTable>`,
-/// in goal order), which the improvement after the search would otherwise build again.
-/// The step downcasts it and checks that it fits.
-pub type Handoff = std::sync::Arc<dyn std::any::Any + Send + Sync>;
+/// What a finished run hands to a step after it on the same instance: the ECBS family
+/// hand over their per-goal distance tables, which the improvement after the search would
+/// otherwise build again. The step checks that they fit before it uses them.
+#[derive(Clone, Debug)]
+pub struct Handoff {
+    /// One table per agent, in agent (goal) order.
+    pub tables: Arc<Vec<DistTable>>,
+}
+
+/// A solver's [`Handoff`] between a run and the step after it: filled only while the
+/// step asks for it ([`Solver::keep_handoff`]), and taken once.
+#[derive(Clone, Debug, Default)]
+pub struct HandoffSlot {
+    keep: bool,
+    kept: Option<Handoff>,
+}
+
+impl HandoffSlot {
+    /// Keep what runs hand over from now on (`false`: stop, and drop what is kept).
+    pub fn keep(&mut self, keep: bool) {
+        self.keep = keep;
+        if !keep {
+            self.kept = None;
+        }
+    }
+
+    /// Drops what an earlier run kept: called as a run starts, so that a run that hands
+    /// nothing over leaves nothing stale.
+    pub fn clear(&mut self) {
+        self.kept = None;
+    }
+
+    /// Keeps what `handoff` makes, if asked to (it is not called otherwise).
+    pub fn offer(&mut self, handoff: impl FnOnce() -> Handoff) {
+        if self.keep {
+            self.kept = Some(handoff());
+        }
+    }
+
+    /// What was kept, taken.
+    pub fn take(&mut self) -> Option<Handoff> {
+        self.kept.take()
+    }
+}
 
 impl<S: Solver + ?Sized> Solver for Box<S> {
     fn name(&self) -> String {
@@ -40,6 +94,10 @@ impl<S: Solver + ?Sized> Solver for Box<S> {
 
     fn solve(&mut self, instance: &Instance, budget: &Budget) -> SolveReport {
         (**self).solve(instance, budget)
+    }
+
+    fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
+        (**self).handoff_slot()
     }
 
     fn keep_handoff(&mut self, keep: bool) {
@@ -66,11 +124,59 @@ pub enum Outcome {
     /// The deadline passed first.
     Timeout,
     /// The instance has no solution (the reason names the agents or the proof).
-    Infeasible(String),
+    Infeasible(Infeasibility),
     /// An expansion cap or the memory budget was reached.
     ResourceLimit(Limit),
     /// The cancel flag was raised (Ctrl-C in the CLI).
     Interrupted,
+}
+
+/// Why an instance has no solution. `Display` gives the text the CLI prints.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Infeasibility {
+    /// These agents' goals lie in another connected component than their starts
+    /// (agent indices, ascending; at least one).
+    Unreachable { agents: Vec<usize> },
+    /// The root could not be built: an agent has no path even without constraints.
+    NoRootPath,
+    /// Every high-level node was expanded without a solution.
+    Exhausted,
+    /// An exhaustive search of joint states found no plan, after expanding `explored`.
+    NoJointPlan { explored: u64 },
+}
+
+/// How many agents [`Infeasibility::Unreachable`] names before it says how many more.
+const NAMED_AGENTS: usize = 10;
+
+impl std::fmt::Display for Infeasibility {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Infeasibility::Unreachable { agents } => {
+                f.write_str("goal not reachable from start for agent(s) ")?;
+                for (i, a) in agents.iter().take(NAMED_AGENTS).enumerate() {
+                    write!(f, "{}{a}", if i > 0 { ", " } else { "" })?;
+                }
+                if agents.len() > NAMED_AGENTS {
+                    write!(f, " and {} more", agents.len() - NAMED_AGENTS)?;
+                }
+                Ok(())
+            }
+            Infeasibility::NoRootPath => f.write_str("an agent has no path at the root"),
+            Infeasibility::Exhausted => f.write_str("the search space is exhausted"),
+            Infeasibility::NoJointPlan { explored } => {
+                write!(f, "no collision-free joint plan reaches the goals ({explored} joint states explored)")
+            }
+        }
+    }
+}
+
+impl Infeasibility {
+    /// [`Infeasibility::Unreachable`] for `instance`'s agents whose goals their starts
+    /// cannot reach, if there are any.
+    pub fn unreachable(instance: &Instance) -> Option<Infeasibility> {
+        let agents = instance.unreachable_agents();
+        (!agents.is_empty()).then_some(Infeasibility::Unreachable { agents })
+    }
 }
 
 /// Which resource ran out.
@@ -219,86 +325,6 @@ impl Budget {
     }
 }
 
-/// Per-thread figures of a parallel solver.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ThreadStats {
-    pub expanded: u64,
-    pub sent: u64,
-    pub received: u64,
-    pub idle_ms: f64,
-}
-
-/// What a run measured. One definition serves JSON and CSV alike.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Stats {
-    pub solver: String,
-    pub status: Option<Status>,
-    pub agents: usize,
-    pub w: f64,
-    pub threads: usize,
-    pub runtime_ms: f64,
-    pub hl_expanded: u64,
-    pub hl_generated: u64,
-    pub ll_searches: u64,
-    pub ll_expanded: u64,
-    pub ll_generated: u64,
-    /// Bypasses adopted (a child's path taken into its parent instead of a split).
-    pub bypasses: u64,
-    pub soc: Option<u64>,
-    pub makespan: Option<u64>,
-    /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.
-    pub lb: Option<u64>,
-    /// Conflicts at the root node.
-    pub root_conflicts: u64,
-    /// The most high-level nodes held at once.
-    pub peak_nodes: u64,
-    /// The most estimated bytes of high-level nodes held at once.
-    pub peak_node_bytes: u64,
-    /// Wall-clock time spent per phase (e.g. `distances`, `bypass`, `counting`), in ms.
-    pub phase_ms: std::collections::BTreeMap<String, f64>,
-    pub per_thread: Vec<ThreadStats>,
-    /// What the improvement after the search did (runs with one only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub improve: Option<ImproveFigures>,
-    /// What `auto` picked for this instance, and why (its runs only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub auto: Option<AutoChoice>,
-}
-
-/// The solver `auto` picked: `solver` names it as `--algo` does.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct AutoChoice {
-    pub solver: String,
-    pub threads: usize,
-    /// The measurement that decided it, in words.
-    pub reason: String,
-}
-
-/// The improvement after the search (`lowlevel::improve`): `soc` is the improved SOC.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ImproveFigures {
-    /// The search's SOC.
-    pub soc_before: u64,
-    /// Replanning attempts, and how many lowered the SOC.
-    pub tried: u64,
-    pub kept: u64,
-    /// Expansions of the replanning searches (not in `ll_expanded`, the search's).
-    #[serde(default)]
-    pub expanded: u64,
-    /// Attempts that came out cheaper but whose new paths collided with those of a group
-    /// committed before them in the same parallel round (they keep their old paths).
-    #[serde(default)]
-    pub clashed: u64,
-    /// The threads it ran on (1 also when the OS refused more; 0 in figures from before
-    /// this field).
-    #[serde(default)]
-    pub threads: u64,
-    /// Whether the distance tables came from the search ([`Solver::take_handoff`])
-    /// instead of being built again within the improvement's time.
-    #[serde(default)]
-    pub reused_tables: bool,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,6 +346,23 @@ mod tests {
         assert_eq!(b.check_time(), Ok(()));
         flag.store(true, Ordering::Relaxed);
         assert_eq!(b.check_time(), Err(Stop::Cancelled));
+    }
+
+    #[test]
+    fn infeasibility_reads_as_before() {
+        let few = Infeasibility::Unreachable { agents: vec![0, 3] };
+        assert_eq!(few.to_string(), "goal not reachable from start for agent(s) 0, 3");
+        let many = Infeasibility::Unreachable { agents: (0..12).collect() };
+        assert_eq!(
+            many.to_string(),
+            "goal not reachable from start for agent(s) 0, 1, 2, 3, 4, 5, 6, 7, 8, 9 and 2 more"
+        );
+        assert_eq!(Infeasibility::NoRootPath.to_string(), "an agent has no path at the root");
+        assert_eq!(Infeasibility::Exhausted.to_string(), "the search space is exhausted");
+        assert_eq!(
+            Infeasibility::NoJointPlan { explored: 7 }.to_string(),
+            "no collision-free joint plan reaches the goals (7 joint states explored)"
+        );
     }
 
     #[test]

@@ -8,7 +8,7 @@ use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig};
-use lowlevel::{ImproveConfig, Improving};
+use improve::{ImproveConfig, Improving};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use serde::{Deserialize, Serialize};

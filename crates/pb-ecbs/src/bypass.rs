@@ -11,50 +11,17 @@
 use crate::count::WindowCounter;
 use crate::select::Selector;
 use crate::solver::RootOrder;
+use ecbs_serial::bypass::{self, Admission};
 use ecbs_serial::conflict::{conflicts_of, first_conflict};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
 use lowlevel::{
     Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches,
     threshold_of,
 };
-use mapf_core::{Budget, Cell, Stop};
+use mapf_core::{Budget, Cell, PbFigures, Stop};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// What the parallel bypass phase did in one run.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PbCounters {
-    /// Popped nodes on which the phase ran (conflicts `>= alpha`).
-    pub phases: u64,
-    /// Bypass rounds over all phases.
-    pub rounds: u64,
-    /// Low-level searches started by the phase.
-    pub searches: u64,
-    /// Candidate paths adopted.
-    pub accepted: u64,
-    /// Candidates rejected because the node would exceed `floor(w * LB_min)` or the path
-    /// `floor(w * lbs[a])`.
-    pub over_bound: u64,
-    /// Candidates rejected because the agent's conflicts would not fall (or no path).
-    pub not_better: u64,
-    /// Node conflicts resolved by the phase (before minus after, summed).
-    pub conflicts_resolved: u64,
-    /// Searches and adoptions of the first phase (the root's, if it has `>= alpha`
-    /// conflicts).
-    pub first_phase_searches: u64,
-    pub first_phase_accepted: u64,
-    /// Low-level searches and expansions of the root (built in parallel batches).
-    pub root_searches: u64,
-    pub root_ll_expanded: u64,
-    /// Low-level expansions of the phase's searches (the parallel part).
-    pub bypass_ll_expanded: u64,
-    /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier
-    /// phase adopted too few of its candidates (`PbConfig::min_yield`).
-    #[serde(default)]
-    pub skipped: u64,
-}
 
 /// A candidate path and its conflicts with the agents not picked in its round.
 #[derive(Debug)]
@@ -160,7 +127,7 @@ pub struct ParallelBypass {
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
-    pub counters: PbCounters,
+    pub counters: PbFigures,
     pub bypass_time: Duration,
     pub counting_time: Duration,
     /// The serial part of `bypass_time`: the acceptance checks.
@@ -188,7 +155,7 @@ impl ParallelBypass {
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
             resolved_in_round: 0,
-            counters: PbCounters::default(),
+            counters: PbFigures::default(),
             bypass_time: Duration::ZERO,
             counting_time: Duration::ZERO,
             accept_time: Duration::ZERO,
@@ -336,32 +303,30 @@ impl ParallelBypass {
                 self.selector.reject(agent, &node.paths[a]);
                 continue;
             };
-            // Both bounds of ECBS's bypass: the node stays in FOCAL, and the path stays
-            // within w of the node's own bound for the agent (`cost_a <= w * lbs[a]`, the
-            // invariant that keeps `cost <= w * lb` for every node).
-            let cost = node.cost - (node.paths[a].len() as u64 - 1) + found.cost as u64;
-            if cost > threshold || found.cost as u64 > threshold_of(self.problem.w, node.lbs[a] as u64) {
-                self.counters.over_bound += 1;
-                self.selector.reject(agent, &node.paths[a]);
-                continue;
-            }
+            // ECBS's bypass rule: both bounds, then fewer conflicts for the agent.
             let inside = |path: &[Cell]| {
                 picks
                     .iter()
                     .filter(|&&b| b != agent && first_conflict(agent, path, b, &node.paths[b as usize]).is_some())
                     .count()
             };
-            let before = old_outside[i] + inside(&node.paths[a]);
-            let after = outside + inside(&found.path);
-            if after < before {
-                self.resolved_in_round += before - after;
-                node.paths[a] = found.path.into();
-                node.cost = cost;
-                self.selector.accept(agent);
-                accepted += 1;
-            } else {
-                self.counters.not_better += 1;
-                self.selector.reject(agent, &node.paths[a]);
+            let conflicts = || (old_outside[i] + inside(&node.paths[a]), outside + inside(&found.path));
+            match bypass::admit(node, a, found.cost as u64, self.problem.w, threshold, conflicts) {
+                Admission::Adopt { cost, fewer_by } => {
+                    self.resolved_in_round += fewer_by;
+                    node.paths[a] = found.path.into();
+                    node.cost = cost;
+                    self.selector.accept(agent);
+                    accepted += 1;
+                }
+                Admission::OverBound => {
+                    self.counters.over_bound += 1;
+                    self.selector.reject(agent, &node.paths[a]);
+                }
+                Admission::NotFewer => {
+                    self.counters.not_better += 1;
+                    self.selector.reject(agent, &node.paths[a]);
+                }
             }
         }
         self.counters.accepted += accepted as u64;

@@ -8,8 +8,8 @@
 
 use crate::sweep::plot::{self, Chart, Series, Ticks};
 use crate::sweep::record::{Record, RunStatus, latest_per_task};
-use crate::sweep::spec::Run;
 use crate::sweep::spec::Experiment;
+use crate::sweep::spec::Run;
 use anyhow::{Context, Result};
 use std::collections::HashMap;
 use std::fmt::Write as _;

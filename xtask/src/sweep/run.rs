@@ -6,9 +6,9 @@ use crate::bench_one::{Validation, spec_args};
 use crate::child::{self, ChildOutcome, Environment, Supervised, describe_exit, tail};
 use crate::sweep::record::{Record, RunStatus, latest_per_task, read_records};
 use crate::sweep::spec::{Experiment, InstanceRef, InstanceSource, Run, Shard, SolverEntry, Task};
-use mapf_solvers::SolverSpec;
 use anyhow::{Context, Result, bail};
 use mapf_core::{Instance, Status, movingai, solution_file, validate};
+use mapf_solvers::SolverSpec;
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{IsTerminal, Write};
@@ -264,7 +264,12 @@ pub fn run_task(experiment: &Experiment, task: &Task, entry: &SolverEntry, ctx: 
 }
 
 /// The `xtask bench-one` command line of a task.
-pub fn child_args(instance: &InstanceRef, bench_dir: Option<&Path>, spec: &SolverSpec, time_limit_s: f64) -> Vec<String> {
+pub fn child_args(
+    instance: &InstanceRef,
+    bench_dir: Option<&Path>,
+    spec: &SolverSpec,
+    time_limit_s: f64,
+) -> Vec<String> {
     let (map, scen) = instance.paths(bench_dir);
     let mut v = vec!["bench-one".to_string()];
     v.extend(instance.source_of(&map, &scen).args(instance.agents));
@@ -280,9 +285,9 @@ fn ours(r: &mut Record, outcome: ChildOutcome) {
             r.runtime_s = s.runtime_ms / 1e3;
             r.hl_expanded = Some(s.hl_expanded);
             r.ll_expanded = Some(s.ll_expanded);
-            r.root_s = s.phase_ms.get("root").map(|ms| ms / 1e3);
-            r.distances_s = s.phase_ms.get("distances").map(|ms| ms / 1e3);
-            r.improve_s = s.phase_ms.get("improve").map(|ms| ms / 1e3);
+            r.root_s = s.phase_ms.root.map(|ms| ms / 1e3);
+            r.distances_s = s.phase_ms.distances.map(|ms| ms / 1e3);
+            r.improve_s = s.phase_ms.improve.map(|ms| ms / 1e3);
             r.soc_before_improve = s.improve.as_ref().map(|i| i.soc_before);
             r.peak_rss_kb = report.peak_rss_kb;
             r.status = match s.status {

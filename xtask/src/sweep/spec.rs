@@ -113,7 +113,11 @@ pub enum Run {
     /// The command line, split on spaces after substitution of
     /// `{map} {scen} {agents} {output} {time_limit} {w} {threads} {seed}`; `w` (default
     /// 2) and `threads` (default 1) are what the file gives for them.
-    External { command: String, w: f64, threads: usize },
+    External {
+        command: String,
+        w: f64,
+        threads: usize,
+    },
 }
 
 impl Run {
