@@ -1,4 +1,4 @@
-//! Fuzz target: the MovingAI `.map` parser (design.md section 1).
+//! Fuzz target: the MovingAI `.map` parser (docs/design.md section 1).
 //!
 //! Any text either parses to a grid that the writer writes back to the same grid, or
 //! fails with an error whose line lies inside the text. Nothing may panic.

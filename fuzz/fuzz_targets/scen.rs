@@ -1,5 +1,5 @@
 //! Fuzz target: the MovingAI `.scen` parser and the scenario-to-instance checks
-//! (design.md section 1: map matched by basename, sizes, endpoints on free cells, no
+//! (docs/design.md section 1: map matched by basename, sizes, endpoints on free cells, no
 //! shared starts or goals, K no larger than the scenario).
 //!
 //! Any text either fails with an error whose line lies inside the text, or parses to

@@ -1,4 +1,4 @@
-//! Fuzz target: the independent validator (design.md section 1) on a tiny instance and
+//! Fuzz target: the independent validator (docs/design.md section 1) on a tiny instance and
 //! arbitrary paths built from the fuzz bytes.
 //!
 //! Input layout, each field one byte, missing bytes read as 0:

@@ -1,4 +1,4 @@
-//! The shared state of DP-ECBS and its global lower bound (design.md section 3; the
+//! The shared state of DP-ECBS and its global lower bound (docs/design.md section 3; the
 //! protocol and its proof are in `docs/dp-ecbs-lower-bound.md`).
 //!
 //! Each thread `i` publishes `published[i]`, a value that is never above the `lb` of a

@@ -1,5 +1,5 @@
 //! DP-ECBS (Guo and Yu, "Targeted Parallelization of Conflict-Based Search for
-//! Multi-Robot Path Planning", Alg. 1; design.md section 3): decentralized threads, each
+//! Multi-Robot Path Planning", Alg. 1; docs/design.md section 3): decentralized threads, each
 //! with its own OPEN, FOCAL, inbox, CAT and low-level scratch, exploring different
 //! branches of the ECBS tree at once, with a global lower bound that keeps the `w`
 //! guarantee (the protocol: `docs/dp-ecbs-lower-bound.md`).

@@ -1,4 +1,4 @@
-//! DP-ECBS under the paper's rules (Guo and Yu, Alg. 1; design.md section 3) and the
+//! DP-ECBS under the paper's rules (Guo and Yu, Alg. 1; docs/design.md section 3) and the
 //! leader rule: [`search`] runs one worker thread per expander, each with its own OPEN
 //! and FOCAL, inbox and expander (CAT and low-level scratch); a worker drains its inbox,
 //! raises its published bound, reads the global bound, pops from FOCAL and sends

@@ -1,4 +1,4 @@
-//! DP-ECBS against serial ECBS and the exact solver (design.md section 3): one thread
+//! DP-ECBS against serial ECBS and the exact solver (docs/design.md section 3): one thread
 //! equals serial ECBS exactly; with 1, 2, 3 and 8 threads every solution is valid and
 //! within `w * OPT`; and a stress test of many short 8-thread runs on 2 cores, each
 //! ended by an expansion cap (a hang, deadlock or lost node would fail or never end).

@@ -1,4 +1,4 @@
-//! Micro-benchmarks of conflict detection (design.md sections 2 and 4): the one-window
+//! Micro-benchmarks of conflict detection (docs/design.md sections 2 and 4): the one-window
 //! sweep, the same sweep split into 2 and 4 windows (called serially, to show the
 //! splitting overhead PB-ECBS pays before any parallelism), the pairwise reference, and
 //! the incremental count of one path against the rest through the CAT.

@@ -1,4 +1,4 @@
-//! Conflict detection (design.md sections 1, 2 and 4): vertex, edge (swap) and target
+//! Conflict detection (docs/design.md sections 1, 2 and 4): vertex, edge (swap) and target
 //! conflicts, one per conflicting pair (its earliest), found three ways that must agree:
 //! between two paths, between one new path and all others (filtered through the CAT,
 //! for incremental upkeep in O(T) plus the hits), and over all paths in a time window
@@ -37,7 +37,7 @@ impl Conflict {
         self.a == agent || self.b == agent
     }
 
-    /// The two branches of a split: one constraint for each agent (design.md section 2).
+    /// The two branches of a split: one constraint for each agent (docs/design.md section 2).
     /// For a target conflict the resting agent `b` may not be on its goal at `t`, which
     /// forces its path past `t`; the other agent may not be there at `t`.
     pub fn branches(&self) -> [(u32, Constraint); 2] {

@@ -1,4 +1,4 @@
-//! Serial ECBS (Barer et al. 2014; design.md section 2): best-first over the
+//! Serial ECBS (Barer et al. 2014; docs/design.md section 2): best-first over the
 //! high-level tree with FOCAL = open nodes with `cost <= w * LB_min`, ordered by
 //! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
 //! certifies `SOC <= w * LB`.

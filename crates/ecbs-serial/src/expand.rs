@@ -1,4 +1,4 @@
-//! Node construction and expansion (design.md section 2): the root with every agent
+//! Node construction and expansion (docs/design.md section 2): the root with every agent
 //! planned against the agents planned before it, the split on a conflict into two
 //! children with one new constraint each, incremental conflict upkeep, and bypass
 //! (Boyarski et al. 2015 in the bounded form of EECBS).

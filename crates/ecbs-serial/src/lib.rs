@@ -1,4 +1,4 @@
-//! Serial ECBS (design.md section 2) and its building blocks, public so that the
+//! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
 //! queue, the expander (split, incremental conflicts, bypass) and the shell of a run.
 

@@ -1,4 +1,4 @@
-//! High-level ECBS node (design.md section 2): every agent's path, shared with the
+//! High-level ECBS node (docs/design.md section 2): every agent's path, shared with the
 //! parent when unchanged (`Arc<[Cell]>`), each agent's proven lower bound, the node's
 //! lower bound and cost, its conflicts, and its constraints as a chain shared with
 //! its ancestors.

@@ -1,4 +1,4 @@
-//! The high-level OPEN/FOCAL queue of ECBS (design.md section 2): OPEN ordered by `lb`
+//! The high-level OPEN/FOCAL queue of ECBS (docs/design.md section 2): OPEN ordered by `lb`
 //! gives `LB_min`; FOCAL holds the open nodes with `cost <= threshold` (the caller passes
 //! `floor(w * LB)`), ordered by conflicts, then cost, then age. A third heap keeps the
 //! open nodes not yet admitted, by cost, so raising the threshold admits nodes without

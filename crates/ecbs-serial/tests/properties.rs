@@ -1,4 +1,4 @@
-//! Property tests of serial ECBS (design.md sections 1 and 2; style.md, Tests): on random
+//! Property tests of serial ECBS (docs/design.md sections 1 and 2): on random
 //! tiny grids against the exact reference solver (validity, `LB <= OPT`,
 //! `SOC <= w * OPT`, `SOC <= w * LB`, `w = 1` is optimal, no solution of an infeasible
 //! instance and no `Infeasible` for a solvable one, w = 2 solves what is solvable (as a

@@ -1,4 +1,4 @@
-//! Micro-benchmarks of the low level (design.md section 8): one focal search on a
+//! Micro-benchmarks of the low level (docs/design.md section 6): one focal search on a
 //! generated 64x64 map with 20% obstacles, alone and against a CAT of 200 other agents'
 //! shortest paths (and those plus an agent standing on the goal, an unavoidable
 //! conflict), at w = 1 and w = 2, with and without an effort cap; the CAT's

@@ -1,5 +1,5 @@
 //! Planning many agents at once, each against the agents planned before it: the root of
-//! the parallel solvers (design.md sections 3 and 4).
+//! the parallel solvers (docs/design.md sections 3 and 4).
 
 use crate::cat::Cat;
 use crate::focal::{Failure, Found};

@@ -1,4 +1,4 @@
-//! Conflict-avoidance table (design.md sections 2 and 8): how many other agents stand on
+//! Conflict-avoidance table (docs/design.md sections 2 and 6): how many other agents stand on
 //! a cell at a time, move along an edge at a time, or rest on a cell from some time on.
 //!
 //! Vertex occupancy is a dense time-major array (`t * cells + cell`), so the search's
@@ -20,7 +20,7 @@ pub struct Cat {
     /// `vertex[t * cells + c]`: paths on `c` at `t`, for `t < len` of each path.
     vertex: Vec<u16>,
     /// One bit per `vertex` entry, set when it is non-zero: 1/16 of the size, so the
-    /// common answer "nobody there" comes from cache (design.md section 8).
+    /// common answer "nobody there" comes from cache (docs/design.md section 6).
     occupied: Vec<u64>,
     /// `(t, from, to)` -> number of paths moving from `from` at `t-1` to `to` at `t`.
     moves: HashMap<(u32, u32, u32), u16>,

@@ -1,4 +1,4 @@
-//! CBS constraints of one agent (design.md section 2): vertex `<v, t>` and edge
+//! CBS constraints of one agent (docs/design.md section 2): vertex `<v, t>` and edge
 //! `<u, v, t>` (no move from u to v arriving at t), gathered into a set the low-level
 //! search can test in O(1). A target conflict is resolved with vertex constraints on the
 //! resting agent's goal, which the search honours by accepting the goal only after the

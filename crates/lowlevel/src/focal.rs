@@ -1,4 +1,4 @@
-//! Space-time focal search for one agent (design.md sections 2 and 8), the low level of
+//! Space-time focal search for one agent (docs/design.md sections 2 and 6), the low level of
 //! ECBS (Barer et al. 2014).
 //!
 //! States are `(cell, t)`. `f = t + h` with `h = max(dist(cell), earliest_goal - t)`, the
@@ -137,7 +137,7 @@ fn unpack(key: u128) -> (u32, u32, u32) {
 }
 
 /// Reusable search state: keep one per thread so that arenas, heaps and the visited
-/// table are allocated once (design.md section 8).
+/// table are allocated once (docs/design.md section 6).
 #[derive(Debug, Default)]
 pub struct FocalSearch {
     nodes: Vec<Node>,

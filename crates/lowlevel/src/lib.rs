@@ -1,4 +1,4 @@
-//! The low level of conflict-based search (design.md sections 2 and 8): per-agent
+//! The low level of conflict-based search (docs/design.md sections 2 and 6): per-agent
 //! distance tables, constraint sets, the conflict-avoidance table, the space-time focal
 //! search, planning agents in parallel batches (PB-ECBS's root), and scratch space kept
 //! per thread of a rayon pool.

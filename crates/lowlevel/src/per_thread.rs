@@ -1,4 +1,4 @@
-//! Scratch space kept per thread of a rayon pool (design.md section 8: arenas, heaps and
+//! Scratch space kept per thread of a rayon pool (docs/design.md section 6: arenas, heaps and
 //! tables allocated once, not per search).
 
 use std::sync::{Mutex, MutexGuard, PoisonError};

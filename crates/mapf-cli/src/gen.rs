@@ -1,4 +1,4 @@
-//! `mapf gen`: writes seeded instances (design.md sections 1 and 6) as MovingAI `.map`
+//! `mapf gen`: writes seeded instances (docs/design.md section 1 and docs/sweeps.md) as MovingAI `.map`
 //! and `.scen` files: a random map, random starts and goals on an existing map's largest
 //! component, the paper's 60x60 corner rearrangement, and the built-in default instance.
 #![allow(clippy::print_stdout, reason = "the written paths are the command's output")]

@@ -1,5 +1,5 @@
 //! Where `solve` and `validate` get their instance: a MovingAI map and scenario
-//! (design.md section 1), a scenario whose map is found in the MovingAI layout, or the
+//! (docs/design.md section 1), a scenario whose map is found in the MovingAI layout, or the
 //! built-in default instance of `mapf_core::generate` when no file is given.
 
 use crate::exit::{CliResult, Failure, WithCode};

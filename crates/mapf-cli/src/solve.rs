@@ -1,5 +1,5 @@
 //! `mapf solve`: load an instance, run one solver within one `Budget`, check every
-//! returned solution with the independent validator (design.md section 1), then report
+//! returned solution with the independent validator (docs/design.md section 1), then report
 //! on stderr and write the LaCAM-format solution file and the stats JSON.
 
 use crate::exit::{CliResult, Code, Failure, WithCode};

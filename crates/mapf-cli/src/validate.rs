@@ -1,5 +1,5 @@
 //! `mapf validate`: checks a LaCAM-format solution file, ours or another solver's,
-//! against its instance with the independent validator (design.md section 1): the
+//! against its instance with the independent validator (docs/design.md section 1): the
 //! rules, the starts, goals and agent count, and the `soc=` / `makespan=` it claims.
 #![allow(clippy::print_stdout, reason = "the report is the command's output")]
 

@@ -1,4 +1,4 @@
-//! The regression suite (style.md, Tests): small hand-made instances in `tests/fixtures`,
+//! The regression suite: small hand-made instances in `tests/fixtures`,
 //! solved by every solver of [`solvers`], one insta snapshot per fixture and solver,
 //! rendered as readable text: the outcome, SOC, LB, makespan, high-level expansions,
 //! every path and the map drawn at every timestep. Timings are redacted. Every solution

@@ -1,5 +1,5 @@
-//! Perfect single-agent heuristic (design.md section 2): BFS distances from one goal,
-//! stored as `u16` when every distance fits (design.md section 8). The tables of a
+//! Perfect single-agent heuristic (docs/design.md section 2): BFS distances from one goal,
+//! stored as `u16` when every distance fits (docs/design.md section 6). The tables of a
 //! whole instance are built in parallel by `lowlevel::build_all`.
 
 use crate::grid::{Cell, Grid};

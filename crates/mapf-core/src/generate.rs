@@ -1,4 +1,4 @@
-//! Seeded instance generators (design.md sections 1 and 6): random maps, uniformly random
+//! Seeded instance generators (docs/design.md section 1 and docs/sweeps.md): random maps, uniformly random
 //! starts and goals on the largest connected component, the paper's 60x60 corner
 //! rearrangement, and the built-in instance the CLI uses when it is given no map.
 //!

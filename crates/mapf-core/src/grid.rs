@@ -1,4 +1,4 @@
-//! The 4-connected grid graph (design.md section 1): dense ids over free cells only.
+//! The 4-connected grid graph (docs/design.md section 1): dense ids over free cells only.
 //!
 //! A [`Cell`] numbers the passable cells `0..num_cells()` in row-major order, so
 //! per-cell tables (distances, occupancy) are sized by free cells, not by `W x H`.

@@ -1,5 +1,5 @@
 //! A MAPF instance: a grid and one start and goal per agent, with the checks of
-//! design.md section 1 (endpoints on free cells, no shared starts or goals, and
+//! docs/design.md section 1 (endpoints on free cells, no shared starts or goals, and
 //! each goal reachable from its start).
 
 use crate::grid::{Cell, Grid};

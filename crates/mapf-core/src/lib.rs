@@ -1,4 +1,4 @@
-//! The MAPF vocabulary (design.md section 1): grid, MovingAI files, instances and their
+//! The MAPF vocabulary (docs/design.md section 1): grid, MovingAI files, instances and their
 //! generators, a goal's BFS distance table, paths and solutions, the independent
 //! validator, solution files, and the `Solver` trait with its `Budget`, `Outcome`,
 //! `Stats` and `Handoff`.

@@ -1,4 +1,4 @@
-//! MovingAI `.map` and `.scen` files (design.md section 1): parsers that name the line and
+//! MovingAI `.map` and `.scen` files (docs/design.md section 1): parsers that name the line and
 //! the reason of every error, writers whose output the parsers read back, and
 //! [`load_instance`], which turns a map and the first K rows of a scenario into an
 //! [`Instance`].

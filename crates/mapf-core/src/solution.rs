@@ -1,4 +1,4 @@
-//! Paths, solutions and their costs exactly as design.md section 1 defines them.
+//! Paths, solutions and their costs exactly as docs/design.md section 1 defines them.
 //!
 //! A path lists an agent's cell at t = 0, 1, 2, ...; after its last entry the agent stays
 //! where the path ends. An agent's cost is its final arrival time at its goal: trailing

@@ -1,4 +1,4 @@
-//! Solution files in the text format of LaCAM and mapf-visualizer (design.md section 1:
+//! Solution files in the text format of LaCAM and mapf-visualizer (docs/design.md section 1:
 //! coordinates are `(x,y)` with x the column and y the row, one line per timestep with
 //! finished agents padded on their last cell), written and read, plus a JSON form.
 //!

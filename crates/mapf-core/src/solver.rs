@@ -1,8 +1,7 @@
 //! The solver vocabulary shared by every crate: the [`Solver`] trait and the
 //! [`Handoff`] a run may pass to the step after it, one [`Budget`] that bounds a run,
 //! and the [`Outcome`] that says what happened, with the serializable [`Stats`]
-//! ([`crate::stats`]) beside it (style.md: results say what happened; limits are one
-//! value).
+//! ([`crate::stats`]) beside it. A result says what happened; every limit is one value.
 
 use crate::dist::DistTable;
 use crate::instance::Instance;

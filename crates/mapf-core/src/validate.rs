@@ -1,4 +1,4 @@
-//! The independent validator (design.md section 1): checks a solution against the
+//! The independent validator (docs/design.md section 1): checks a solution against the
 //! problem's rules (starts, goals, 4-connected moves, vertex, edge and target conflicts)
 //! without sharing any code with the solvers, and reports every violation it finds.
 //!

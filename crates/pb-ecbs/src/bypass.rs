@@ -1,4 +1,4 @@
-//! The parallel bypass phase of PB-ECBS (design.md section 4; Guo and Yu, Alg. 2), run
+//! The parallel bypass phase of PB-ECBS (docs/design.md section 4; Guo and Yu, Alg. 2), run
 //! on every popped node through ECBS's [`BeforeExpand`] hook.
 //!
 //! One round: choose agents ([`crate::select`]), freeze one CAT holding every path of

@@ -1,4 +1,4 @@
-//! Parallel conflict counting over time windows (design.md section 4; Guo and Yu,
+//! Parallel conflict counting over time windows (docs/design.md section 4; Guo and Yu,
 //! Alg. 2, the recount after a bypass round): the time axis `0..horizon` is cut into `k`
 //! contiguous windows, each window is swept by one rayon task with its own per-timestep
 //! occupancy index (`ecbs_serial::conflict::conflicts_in_window`), and the per-window

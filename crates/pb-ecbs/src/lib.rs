@@ -1,5 +1,5 @@
 //! PB-ECBS: ECBS with parallel bypass and parallel conflict counting for large instances
-//! with sparse interactions (design.md section 4; Guo and Yu, "Targeted Parallelization
+//! with sparse interactions (docs/design.md section 4; Guo and Yu, "Targeted Parallelization
 //! of Conflict-Based Search for Multi-Robot Path Planning", Alg. 2).
 //!
 //! This crate holds only coordination. The search is `ecbs_serial::ecbs::run_with`, the

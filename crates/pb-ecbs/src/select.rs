@@ -1,4 +1,4 @@
-//! Which agents a parallel bypass round replans (design.md section 4; Guo and Yu,
+//! Which agents a parallel bypass round replans (docs/design.md section 4; Guo and Yu,
 //! Alg. 2, "choose conflicts with pairwise disjoint agents").
 //!
 //! Greedy over the node's conflicts in `(t, a, b)` order, up to `batch` picks: a

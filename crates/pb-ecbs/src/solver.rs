@@ -1,4 +1,4 @@
-//! The PB-ECBS solver (design.md section 4; Guo and Yu, Alg. 2): serial ECBS from
+//! The PB-ECBS solver (docs/design.md section 4; Guo and Yu, Alg. 2): serial ECBS from
 //! `ecbs-serial` (`run_with`, the one copy of the loop) with the parallel bypass phase
 //! as its `BeforeExpand` step, all inside a rayon pool of `threads` threads that the run
 //! owns.

@@ -1,4 +1,4 @@
-//! Parallel windowed conflict counting (design.md section 4; Guo and Yu, Alg. 2) against
+//! Parallel windowed conflict counting (docs/design.md section 4; Guo and Yu, Alg. 2) against
 //! the serial sweep and the pairwise reference on random path sets: vertex, edge (also
 //! straddling window borders) and target conflicts, one per pair, for window counts
 //! from 1 to far more windows than timesteps, on pools of 1 to 3 threads.

@@ -1,5 +1,4 @@
-//! PB-ECBS on random tiny instances against the exact solver (design.md sections 1, 2
-//! and 4; style.md, Tests): every solution valid, `LB <= OPT`, `SOC <= w * OPT`,
+//! PB-ECBS on random tiny instances against the exact solver (docs/design.md sections 1, 2 and 4): every solution valid, `LB <= OPT`, `SOC <= w * OPT`,
 //! `SOC <= w * LB`, no solution of an infeasible instance and no `Infeasible` verdict on
 //! a solvable one, for w in {1.0, 1.2, 2.0} and 1, 2 and 3 threads, which must all give
 //! the same result. The bypass phase is forced on (`alpha = 1`, small batches) so that

@@ -1,4 +1,4 @@
-//! PB-ECBS as a solver (design.md sections 1-4): with the phase off it is exactly
+//! PB-ECBS as a solver (docs/design.md sections 1-4): with the phase off it is exactly
 //! serial ECBS (the same loop); with it on, at 1 thread it is as valid and as bounded as
 //! serial ECBS with bypass, every thread count gives the same result, budgets end runs
 //! cleanly, and real MovingAI instances are solved (the vendored `data/benchmarks/`; a

@@ -139,7 +139,7 @@ impl Record {
     }
 
     /// The run time a mean counts: the solver's for a solved run, the time limit for
-    /// any other (design.md section 6: failures count at the limit).
+    /// any other (docs/sweeps.md: failures count at the limit).
     pub fn time_for_mean(&self) -> f64 {
         if self.status.is_solved() { self.runtime_s.min(self.time_limit_s) } else { self.time_limit_s }
     }

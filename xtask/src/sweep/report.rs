@@ -1,7 +1,7 @@
 //! `cargo xtask sweep report`: an experiment's records aggregated per point (family,
 //! agent count, solver), drawn as plots (SVG and PNG) and written as Markdown tables.
 //!
-//! The rules of the numbers (design.md section 6): a run that did not solve its
+//! The rules of the numbers (docs/sweeps.md): a run that did not solve its
 //! instance counts at the time limit in the mean run time, and SOC / LB is averaged
 //! over the solved runs that report both. When a task was run more than once, the
 //! latest record counts.
