@@ -29,12 +29,9 @@ pub struct EcbsConfig {
     pub ll_greed: u32,
 }
 
-/// The default [`EcbsConfig::ll_effort_cap`]. Measured by the `ll-cap` sweep
-/// (`data/experiments/ll-cap.toml`; docs/experiment-results.md) over random-32-32-20 at
-/// 300-400 agents, the 60x60 corner at 900-1100 and warehouse-20-40-10-2-2 at 2000-4000,
-/// 30 s: 16384 solved 16 of 18 runs, 4096 10 and 65536 13. Below 4096 the warehouse
-/// times out (2000 agents: 1024 and 256 fail in 60 s); 4096 is 1.6x faster at 2000-3000
-/// warehouse agents but fails at 4000 and on most dense points that 16384 solves.
+/// The default [`EcbsConfig::ll_effort_cap`]: the value that solved the most runs of the
+/// `ll-cap` sweep (`data/experiments/ll-cap.toml`, dense and warehouse instances; its
+/// figures are in docs/experiment-results.md).
 pub const DEFAULT_LL_EFFORT_CAP: u64 = 16384;
 
 impl Default for EcbsConfig {

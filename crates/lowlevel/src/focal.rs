@@ -47,8 +47,8 @@ pub struct Query<'a> {
     /// `g + k / (k - 1) * h` (`k = 1`: by `h` alone), then deeper first. Any order inside
     /// FOCAL keeps the cost bound and the exact `f_min`. A small weight (`k = 33`: `1.03`)
     /// makes a search that cannot reach the goal without a conflict dive towards it
-    /// instead of widening over every conflict-free state of low `f` first. At warehouse
-    /// 4000 agents PB-ECBS went from 17-21 s to 7 s (docs/pb-ecbs.md, "Greed"). The key
+    /// instead of widening over every conflict-free state of low `f` first (docs/pb-ecbs.md,
+    /// "Greed", has the measurements). The key
     /// saturates at `u32::MAX` (where `k * f` passes 32 bits the order among those nodes
     /// is deeper first); the bound holds either way. The CLI takes `k <= 65535`.
     pub greed: u32,

@@ -27,9 +27,7 @@ pub const DEFAULT_ROOT_BATCH: usize = 32;
 pub const DEFAULT_MIN_YIELD: f64 = 0.5;
 
 /// The default [`PbConfig::root_effort_cap`]: the low-level cap, as serial ECBS's root.
-/// With greed 33 and the shortest-first root a full cap pays (warehouse 4000 agents: 19%
-/// less low-level work than with 4096, SOC / LB 1.0254 against 1.0260); see
-/// `docs/pb-ecbs.md`.
+/// With greed 33 and the shortest-first root a full cap pays; see `docs/pb-ecbs.md`.
 pub const DEFAULT_ROOT_EFFORT_CAP: Option<u64> = None;
 
 /// The default [`PbConfig::root_order`]. See `docs/pb-ecbs.md`.
@@ -49,8 +47,8 @@ pub enum RootOrder {
     /// Shortest start-goal distance first (ties by index). An agent that arrives early
     /// rests on its goal for the rest of the plan; planned first, it is seen by all the
     /// agents that pass later, which go round it, instead of having to wait for all of
-    /// them to pass before it may arrive. At warehouse 4000 agents the root's conflicts
-    /// fell from 13,545 to 1,702 (docs/pb-ecbs.md, "Root order").
+    /// them to pass before it may arrive: far fewer conflicts at the root of a large
+    /// instance (docs/pb-ecbs.md, "Root order").
     Shortest,
 }
 
