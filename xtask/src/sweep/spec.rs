@@ -785,11 +785,14 @@ alpha = 4
                 "dense-threads",
                 "dp-targets",
                 "improve",
+                "improve-warehouse",
                 "large",
                 "large-quick",
                 "ll-cap",
                 "pb-root-cap",
-                "pb-shanghai-root"
+                "pb-shanghai",
+                "pb-shanghai-root",
+                "pb-warehouse"
             ]
         );
     }
