@@ -28,7 +28,9 @@ pub struct Experiment {
     pub kill_grace_s: f64,
     pub families: Vec<Family>,
     pub solvers: Vec<SolverEntry>,
-    /// Runs of every task (1: each once). With more, the task list runs the whole\n    /// experiment once, then again, so that repetitions of a solver interleave with the\n    /// other solvers' (for A/B timing on a noisy machine).
+    /// Runs of every task (1: each once). With more, the task list runs the whole
+    /// experiment once, then again, so that repetitions of a solver interleave with the
+    /// other solvers' (for A/B timing on a noisy machine).
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub repetitions: usize,
 }
