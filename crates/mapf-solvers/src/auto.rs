@@ -151,4 +151,19 @@ mod tests {
         assert!(choice.reason.contains("2 agents"), "{}", choice.reason);
         assert_eq!(report.stats.solver, "dp-ecbs");
     }
+
+    /// The improvement after `auto` reuses the distance tables of the solver it picked.
+    #[test]
+    fn auto_hands_its_picks_tables_to_the_improvement() {
+        let grid = Arc::new(Grid::from_ascii("....\n....\n...."));
+        let inst = Instance::from_coords("3x4", "3x4.map", grid, &[(0, 0), (3, 2)], &[(3, 2), (0, 0)]).unwrap();
+        for threads in [1, 2] {
+            let spec = SolverSpec { threads: Some(threads), improve: 0.2, ..SolverSpec::default() };
+            let report = spec.build().unwrap().solve(&inst, &Budget::unlimited().with_expansions(1000));
+            validate::check(&inst, report.outcome.solution().expect("solved")).unwrap();
+            assert!(report.stats.auto.is_some(), "{threads} threads");
+            let improve = report.stats.improve.expect("the improvement ran");
+            assert!(improve.reused_tables, "{threads} threads: the tables were built again");
+        }
+    }
 }
