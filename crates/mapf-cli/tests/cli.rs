@@ -361,6 +361,30 @@ fn validate_checks_claimed_costs_and_endpoints() {
     mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &sol]).expect(1, &["hand.txt:9:", "blocked cell"]);
 }
 
+/// A lower bound above the plan's own SOC is a claim no plan can back: invalid, naming
+/// the line. One below the sum of the shortest distances is only weak: a warning.
+#[test]
+fn validate_refuses_a_lower_bound_the_plan_cannot_have() {
+    let dir = temp("lower-bound");
+    let (map, scen) = swap_instance(&dir);
+    let detour = ["(0,1),(2,1),", "(0,0),(1,1),", "(1,0),(0,1),", "(2,0),(0,1),", "(2,1),(0,1),"];
+    let sol = swap_solution(&dir, "soc_lb=7\n", &detour);
+    mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &sol])
+        .expect(1, &["mismatch: ", "hand.txt:5: soc_lb=7 but the plan's SOC is 6", "invalid: 1 problem"]);
+    let sol = swap_solution(&dir, "soc_lb=3\n", &detour);
+    mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &sol]).expect(
+        0,
+        &["warning: ", "hand.txt:5: soc_lb=3 is below the sum of the agents' shortest distances, 4", "valid: 2 agents"],
+    );
+    for fine in ["soc_lb=4\n", "soc_lb=6\n", ""] {
+        let sol = swap_solution(&dir, fine, &detour);
+        let run = mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &sol]);
+        run.expect(0, &["valid: 2 agents"]);
+        assert!(!run.stdout.contains("soc_lb=") || run.stdout.contains("in the file"), "{fine}: {}", run.stdout);
+        assert!(!run.stdout.contains("warning"), "{fine}: {}", run.stdout);
+    }
+}
+
 #[test]
 fn malformed_solution_exits_2_with_file_and_line() {
     let dir = temp("bad-solution");

@@ -69,12 +69,19 @@ pub struct SolutionFile {
 #[derive(Clone, Debug, Default)]
 pub struct SourceLines {
     steps: Vec<usize>,
+    /// The line of each known header key.
+    keys: Vec<(&'static str, usize)>,
 }
 
 impl SourceLines {
     /// The line of timestep `t`, when known.
     pub fn step(&self, t: usize) -> Option<usize> {
         self.steps.get(t).copied()
+    }
+
+    /// The line of the header key `key` (`soc_lb`, `agents`, ...), when the file had it.
+    pub fn key(&self, key: &str) -> Option<usize> {
+        self.keys.iter().find(|(k, _)| *k == key).map(|&(_, line)| line)
     }
 }
 
@@ -373,11 +380,12 @@ pub fn parse(text: &str) -> Result<SolutionFile, SolutionFileError> {
             "goals",
             "solution",
         ];
-        if KNOWN.contains(&key) {
+        if let Some(&known) = KNOWN.iter().find(|&&k| k == key) {
             if seen.contains(&key) {
                 return Err(SolutionFileError::at(line_no, format!("`{key}=` given twice")));
             }
             seen.push(key);
+            file.source.keys.push((known, line_no));
         }
         match key {
             "agents" => {
