@@ -238,20 +238,52 @@ fn unsolved_file(loaded: &Loaded, stats: &Stats) -> SolutionFile {
     }
 }
 
-/// Fails early, before a long search, when `path` cannot be a file we write.
+/// Fails early, before a long search, when `path` cannot be a file we write: it must
+/// not be a folder, and a file must be creatable beside it (what [`write_file`] does:
+/// a temporary file, renamed over the target). A read-only folder, or one under /proc,
+/// fails here, naming the file and the reason, instead of after the search.
 fn check_writable(path: &Path) -> CliResult<()> {
     if path.is_dir() {
         return Err(Failure::input(format!("{}: is a directory, not a file", path.display())));
     }
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = folder_of(path);
     if !dir.is_dir() {
         return Err(Failure::input(format!("{}: the folder {} does not exist", path.display(), dir.display())));
     }
-    Ok(())
+    let probe = temp_beside(path);
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(Failure::input(format!(
+            "{}: cannot create a file in the folder {}: {e}",
+            path.display(),
+            dir.display()
+        ))),
+    }
 }
 
+/// The folder `path` is in (`.` for a bare file name).
+fn folder_of(path: &Path) -> &Path {
+    path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+}
+
+/// `.NAME.tmp-PID` beside `path`: where [`write_file`] writes before renaming.
+fn temp_beside(path: &Path) -> PathBuf {
+    let name = path.file_name().map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    folder_of(path).join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes `text` to `path` whole or not at all: into a temporary file beside it, then
+/// renamed over it, so an existing file is replaced only once the new one is complete.
 pub fn write_file(path: &Path, text: &str) -> CliResult<()> {
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display())).bad_input()
+    let temp = temp_beside(path);
+    let written = std::fs::write(&temp, text).and_then(|()| std::fs::rename(&temp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&temp);
+    }
+    written.with_context(|| format!("cannot write {}", path.display())).bad_input()
 }
 
 /// `VmHWM` of /proc/self/status in kB, where it exists (Linux).

@@ -308,6 +308,39 @@ fn expansion_cap_exits_5() {
     mapf(&["solve", "-m", &map, "-a", &scen]).expect(0, &["solved: 2 agents"]);
 }
 
+/// An output that cannot be created fails with 2 before the search, not after it.
+#[cfg(target_os = "linux")]
+#[test]
+fn unwritable_outputs_exit_2_before_the_search() {
+    for flag in ["-o", "--stats"] {
+        let run = mapf(&["solve", flag, "/proc/version"]);
+        run.expect(2, &["error: /proc/version: cannot create a file in the folder /proc: "]);
+        assert!(!run.stderr.contains("solving ") && !run.stderr.contains("solved:"), "{run:#?}");
+    }
+}
+
+/// An existing output file is replaced whole by the new run's, and no temporary file
+/// stays beside it.
+#[test]
+fn an_existing_output_is_replaced_whole() {
+    let dir = temp("replace");
+    let (map, scen) = swap_instance(&dir);
+    let (out, stats) = (dir.join("out.txt"), dir.join("stats.json"));
+    let old = "an older, longer file that the new run must not leave any of\n".repeat(200);
+    for path in [&out, &stats] {
+        std::fs::write(path, &old).unwrap();
+    }
+    mapf(&["solve", "-q", "-m", &map, "-a", &scen, "-o", &s(&out), "--stats", &s(&stats)]).expect(0, &[]);
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.starts_with("agents=2\n") && text.contains("solved=1\n") && !text.contains("older"), "{text}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["stats"]["status"], "solved");
+    let mut names: Vec<String> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, ["out.txt", "stats.json", "swap.map", "swap.scen"]);
+}
+
 #[test]
 fn timeout_exits_3() {
     let dir = temp("timeout");
