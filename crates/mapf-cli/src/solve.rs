@@ -7,7 +7,7 @@ use crate::load::{self, Loaded};
 use anyhow::Context;
 use clap::Args;
 use mapf_core::solution_file::{self, SolutionFile, SourceLines};
-use mapf_core::{Budget, Outcome, SolveReport, Stats, validate};
+use mapf_core::{Budget, Limit, Outcome, SolveReport, Stats, validate};
 use mapf_solvers::{SolverSpec, parse};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -73,7 +73,8 @@ struct StatsFile<'a> {
     scen: Option<String>,
     seed: u64,
     time_limit_s: f64,
-    /// Why an infeasible instance has no solution.
+    /// Why the run has no solution: an infeasible instance's reason, or which resource
+    /// limit it hit (`expansions: ...`, `memory: ...`).
     reason: Option<String>,
 }
 
@@ -150,6 +151,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             say(format!("infeasible: {why}"));
             Some(why.to_string())
         }
+        Outcome::ResourceLimit(limit) => {
+            let why = limit_reason(*limit, args);
+            say(format!("resource limit: {why}"));
+            Some(why)
+        }
         _ => None,
     };
 
@@ -194,6 +200,20 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         write_file(path, &solution_file::write(&file))?;
     }
     Ok(Code::of_status(outcome.status()))
+}
+
+/// Which limit a `resource_limit` run hit, starting with its name (`expansions`,
+/// `memory`), as the summary prints it and the stats file's `reason` carries it.
+fn limit_reason(limit: Limit, args: &SolveArgs) -> String {
+    let given = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
+    match limit {
+        Limit::Expansions => {
+            format!("expansions: --max-expansions {} high-level expansions reached", given(args.max_expansions))
+        }
+        Limit::Memory => {
+            format!("memory: the search would pass its share of --memory-limit-mb {} MiB", given(args.memory_limit_mb))
+        }
+    }
 }
 
 /// The one-line summary: status, agents, SOC, LB, SOC/LB, time, expansions.

@@ -299,11 +299,12 @@ fn expansion_cap_exits_5() {
     let (map, scen) = corridor_instance(&dir);
     let (out, stats) = (dir.join("out.txt"), dir.join("stats.json"));
     mapf(&["solve", "-m", &map, "-a", &scen, "--max-expansions", "1", "-o", &s(&out), "--stats", &s(&stats)])
-        .expect(5, &["resource_limit: 2 agents"]);
+        .expect(5, &["resource_limit: 2 agents", "resource limit: expansions: --max-expansions 1 high-level"]);
     assert!(std::fs::read_to_string(&out).unwrap().contains("solved=0\n"));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(json["stats"]["status"], "resource_limit");
     assert_eq!(json["stats"]["hl_expanded"], 1);
+    assert_eq!(json["reason"], "expansions: --max-expansions 1 high-level expansions reached", "{json}");
     // without the cap the same instance solves
     mapf(&["solve", "-m", &map, "-a", &scen]).expect(0, &["solved: 2 agents"]);
 }
@@ -339,6 +340,27 @@ fn an_existing_output_is_replaced_whole() {
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     assert_eq!(names, ["out.txt", "stats.json", "swap.map", "swap.scen"]);
+}
+
+/// A memory limit the search cannot keep exits 5, and the summary and the stats file
+/// say it was the memory.
+#[test]
+fn memory_limit_exits_5_naming_the_memory() {
+    let dir = temp("memory");
+    mapf(&["gen", "random-map", "--width", "32", "--height", "32", "-k", "600", "--out-dir", &s(&dir), "--name", "d"])
+        .expect(0, &[]);
+    let stats = dir.join("stats.json");
+    // 17 MiB leave the search 768 KiB: less than 600 agents' distance tables
+    mapf(&["solve", "-a", &s(&dir.join("d.scen")), "--memory-limit-mb", "17", "--stats", &s(&stats)]).expect(
+        5,
+        &[
+            "resource_limit: 600 agents",
+            "resource limit: memory: the search would pass its share of --memory-limit-mb 17 MiB",
+        ],
+    );
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["stats"]["status"], "resource_limit");
+    assert!(json["reason"].as_str().unwrap().starts_with("memory: "), "{json}");
 }
 
 #[test]
