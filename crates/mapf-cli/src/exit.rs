@@ -21,8 +21,10 @@ pub enum Code {
     Infeasible,
     /// The expansion cap or the memory budget ran out.
     ResourceLimit,
-    /// Ctrl-C.
+    /// Ctrl-C (SIGINT).
     Interrupted,
+    /// SIGTERM (128 + 15, as a shell reports a process it ended).
+    Terminated,
 }
 
 impl Code {
@@ -35,6 +37,7 @@ impl Code {
             Code::Infeasible => 4,
             Code::ResourceLimit => 5,
             Code::Interrupted => 130,
+            Code::Terminated => 143,
         }
     }
 
@@ -65,7 +68,8 @@ Exit codes:
   3    timeout
   4    infeasible: the instance has no solution
   5    resource limit: --max-expansions or --memory-limit-mb reached
-  130  interrupted (Ctrl-C)";
+  130  interrupted (Ctrl-C, SIGINT)
+  143  terminated (SIGTERM): stopped as by the first Ctrl-C";
 
 /// An error with the code the process exits with.
 pub struct Failure {
@@ -129,5 +133,7 @@ mod tests {
             assert!(HELP.contains(&format!("  {value} ")), "{value} is not in the help text");
         }
         assert_eq!((Code::Internal.value(), Code::Invalid.value(), Code::BadInput.value()), (1, 1, 2));
+        assert_eq!(Code::Terminated.value(), 143);
+        assert!(HELP.contains("  143 "), "143 is not in the help text");
     }
 }

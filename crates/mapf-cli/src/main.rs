@@ -5,6 +5,7 @@
 mod exit;
 mod r#gen;
 mod load;
+mod signals;
 mod solve;
 mod validate;
 

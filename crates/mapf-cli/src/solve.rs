@@ -4,6 +4,7 @@
 
 use crate::exit::{CliResult, Code, Failure, WithCode};
 use crate::load::{self, Loaded};
+use crate::signals::{SIGTERM, Signals};
 use anyhow::Context;
 use clap::Args;
 use mapf_core::solution_file::{self, SolutionFile, SourceLines};
@@ -11,8 +12,6 @@ use mapf_core::{Budget, Limit, Outcome, SolveReport, Stats, validate};
 use mapf_solvers::{SolverSpec, parse};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// How many violations an invalid solver result prints.
@@ -76,6 +75,11 @@ struct StatsFile<'a> {
     /// Why the run has no solution: an infeasible instance's reason, or which resource
     /// limit it hit (`expansions: ...`, `memory: ...`).
     reason: Option<String>,
+    /// Whether a signal stopped the run early: the search (status `interrupted`) or the
+    /// improvement of its plan (status `solved`, a plan improved less than asked).
+    interrupted: bool,
+    /// Which signal: `SIGINT` or `SIGTERM`.
+    signal: Option<&'static str>,
 }
 
 pub fn run(args: &SolveArgs) -> CliResult<Code> {
@@ -94,17 +98,12 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         say("no --map given: solving the built-in default instance (`mapf gen default` writes it as files)".into());
     }
 
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = cancel.clone();
-    if let Err(e) = ctrlc::set_handler(move || {
-        // A second Ctrl-C while the search winds down ends the process at once.
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(Code::Interrupted.value().into());
-        }
-    }) {
-        say(format!("warning: Ctrl-C will not stop the search cleanly: {e}"));
+    let outputs = [&args.output, &args.stats].into_iter().flatten().cloned().collect();
+    let signals = Signals::new(outputs);
+    if let Err(e) = signals.install() {
+        say(format!("warning: Ctrl-C and SIGTERM will not stop the search cleanly: {e}"));
     }
-    let mut budget = Budget::unlimited().with_time_limit(args.time_limit).with_cancel(cancel);
+    let mut budget = Budget::unlimited().with_time_limit(args.time_limit).with_cancel(signals.cancel_flag());
     if let Some(n) = args.max_expansions {
         budget = budget.with_expansions(n);
     }
@@ -122,6 +121,8 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         args.time_limit.as_secs_f64()
     ));
     let report = solver.solve(instance, &budget);
+    // A signal during the search or the improvement that followed it.
+    let signal = signals.received_name();
     let SolveReport { outcome, stats } = &report;
     if let Some(auto) = &stats.auto {
         let s = if auto.threads == 1 { "" } else { "s" };
@@ -136,8 +137,9 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         // Cheaper groups that met a group committed before them in a parallel round.
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
+        let cut = if signal.is_some() { " (interrupted)" } else { "" };
         say(format!(
-            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed})",
+            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed}){cut}",
             imp.soc_before,
             ms / 1e3,
             imp.threads,
@@ -173,9 +175,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             seed: args.solver.seed,
             time_limit_s: args.time_limit.as_secs_f64(),
             reason,
+            interrupted: signal.is_some(),
+            signal,
         };
         let json = serde_json::to_string_pretty(&file).context("serializing the stats").code(Code::Internal)?;
-        write_file(path, &(json + "\n"))?;
+        signals.write(path, &(json + "\n"))?;
     }
     let solution = match checked {
         Ok(s) => s,
@@ -197,9 +201,12 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             None => unsolved_file(&loaded, stats),
         };
         file.extra.push(("seed".into(), args.solver.seed.to_string()));
-        write_file(path, &solution_file::write(&file))?;
+        signals.write(path, &solution_file::write(&file))?;
     }
-    Ok(Code::of_status(outcome.status()))
+    Ok(match Code::of_status(outcome.status()) {
+        Code::Interrupted if signals.received() == Some(SIGTERM) => Code::Terminated,
+        code => code,
+    })
 }
 
 /// Which limit a `resource_limit` run hit, starting with its name (`expansions`,
@@ -290,7 +297,7 @@ fn folder_of(path: &Path) -> &Path {
 }
 
 /// `.NAME.tmp-PID` beside `path`: where [`write_file`] writes before renaming.
-fn temp_beside(path: &Path) -> PathBuf {
+pub(crate) fn temp_beside(path: &Path) -> PathBuf {
     let name = path.file_name().map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
     folder_of(path).join(format!(".{name}.tmp-{}", std::process::id()))
 }

@@ -501,11 +501,128 @@ fn ctrl_c_interrupts_with_130_and_writes_stats() {
     assert_eq!(json["stats"]["status"], "interrupted");
 }
 
+/// `mapf args`, once it printed `solving ...` (its signal handler is installed by then),
+/// with a thread collecting the rest of its stderr.
+#[cfg(unix)]
+fn spawn_solving(args: &[String]) -> (std::process::Child, std::thread::JoinHandle<Vec<String>>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mapf")).args(args).stderr(Stdio::piped()).spawn().unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let started = lines.by_ref().map_while(Result::ok).any(|l| l.starts_with("solving "));
+    assert!(started, "mapf {args:?} ended before its search");
+    (child, std::thread::spawn(move || lines.map_while(Result::ok).collect()))
+}
+
+#[cfg(unix)]
+fn send(child: &std::process::Child, signal: &str) {
+    let kill = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+}
+
+/// Waits at most `secs` for `child` to end (killing it and failing after that).
+#[cfg(unix)]
+fn wait_at_most(child: &mut std::process::Child, secs: u64) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("mapf did not end within {secs} s of the signal");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// A 600-agent instance that no solver finishes in a few seconds, and the `solve`
+/// arguments that write both outputs into `dir`.
+#[cfg(unix)]
+fn long_run(dir: &Path) -> Vec<String> {
+    mapf(&["gen", "random-map", "--width", "32", "--height", "32", "-k", "600", "--out-dir", &s(dir), "--name", "d"])
+        .expect(0, &[]);
+    let (out, stats) = (s(&dir.join("out.txt")), s(&dir.join("stats.json")));
+    ["solve", "-a", &s(&dir.join("d.scen")), "-t", "60", "-o", &out, "--stats", &stats].map(String::from).to_vec()
+}
+
+/// SIGTERM (Slurm, Kubernetes) stops the search as Ctrl-C does, but exits 143.
+#[cfg(unix)]
+#[test]
+fn sigterm_stops_cleanly_with_143_and_writes_the_outputs() {
+    let dir = temp("sigterm");
+    let (mut child, rest) = spawn_solving(&long_run(&dir));
+    let sent = std::time::Instant::now();
+    send(&child, "-TERM");
+    let status = wait_at_most(&mut child, 10);
+    eprintln!("mapf ended {:.3} s after SIGTERM", sent.elapsed().as_secs_f64());
+    let rest = rest.join().unwrap();
+    assert_eq!(status.code(), Some(143), "{rest:?}");
+    assert!(rest.iter().any(|l| l.starts_with("interrupted: 600 agents")), "{rest:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(json["stats"]["status"], "interrupted");
+    assert_eq!((&json["interrupted"], &json["signal"]), (&true.into(), &"SIGTERM".into()), "{json}");
+    let text = std::fs::read_to_string(dir.join("out.txt")).unwrap();
+    assert!(text.starts_with("agents=600\n") && text.contains("\nsolved=0\n"), "{text}");
+}
+
+/// Two SIGINTs 1 ms apart (GNU `timeout -s INT` signals the process and its group) are
+/// one Ctrl-C: the run still writes its summary and outputs and exits 130.
+#[cfg(unix)]
+#[test]
+fn two_sigints_in_a_row_count_as_one() {
+    let dir = temp("two-sigints");
+    let (mut child, rest) = spawn_solving(&long_run(&dir));
+    send(&child, "-INT");
+    std::thread::sleep(std::time::Duration::from_millis(1));
+    send(&child, "-INT");
+    let status = wait_at_most(&mut child, 10);
+    let rest = rest.join().unwrap();
+    assert_eq!(status.code(), Some(130), "{rest:?}");
+    assert!(rest.iter().any(|l| l.starts_with("interrupted: 600 agents")), "{rest:?}");
+    assert!(!rest.iter().any(|l| l.contains("stopped at once")), "{rest:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
+    assert_eq!((&json["stats"]["status"], &json["signal"]), (&"interrupted".into(), &"SIGINT".into()), "{json}");
+    assert!(std::fs::read_to_string(dir.join("out.txt")).unwrap().contains("\nsolved=0\n"));
+}
+
+/// Ctrl-C while `--improve` works on a found plan: the plan so far is written (exit 0),
+/// and the summary and the stats file say the improvement was cut short.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_during_improve_says_the_improvement_was_interrupted() {
+    let dir = temp("improve-ctrl-c");
+    // 300 agents on 64x64: the search takes under a second, the improvement on one
+    // thread some 10 s before it finds nothing more (debug build)
+    mapf(&["gen", "random-map", "--width", "64", "--height", "64", "-k", "300", "--out-dir", &s(&dir), "--name", "d"])
+        .expect(0, &[]);
+    let (scen, out, stats) = (s(&dir.join("d.scen")), dir.join("out.txt"), dir.join("stats.json"));
+    let args =
+        ["solve", "-a", &scen, "--improve", "30", "--improve-threads", "1", "-o", &s(&out), "--stats", &s(&stats)]
+            .map(String::from);
+    let (mut child, rest) = spawn_solving(&args);
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    send(&child, "-INT");
+    let status = wait_at_most(&mut child, 10);
+    let rest = rest.join().unwrap();
+    assert_eq!(status.code(), Some(0), "{rest:?}");
+    assert!(rest.iter().any(|l| l.starts_with("improved: SOC ") && l.ends_with(" (interrupted)")), "{rest:?}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!((&json["stats"]["status"], &json["interrupted"]), (&"solved".into(), &true.into()), "{json}");
+    assert!(json["stats"]["phase_ms"]["improve"].as_f64().unwrap() < 20_000.0, "{json}");
+    mapf(&["validate", "-a", &scen, "--solution", &s(&out)]).expect(0, &["valid: 300 agents"]);
+    // a run that is not signalled says nothing of the kind
+    mapf(&["solve", "--improve", "0.2", "--stats", &s(&stats)]).expect(0, &["improved: SOC "]);
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(json["interrupted"] == false && json["signal"].is_null(), "{json}");
+}
+
 #[test]
 fn help_documents_the_exit_codes() {
     for cmd in [&["--help"][..], &["solve", "--help"], &["validate", "--help"]] {
         let run = mapf(cmd);
-        run.expect(0, &["Exit codes:", "130  interrupted", "4    infeasible"]);
+        run.expect(0, &["Exit codes:", "130  interrupted", "143  terminated (SIGTERM)", "4    infeasible"]);
     }
     mapf(&["solve", "--help"]).expect(0, &["-N", "-i", "--suboptimality", "--algo", "ecbs"]);
     mapf::<&str>(&[]).expect(2, &["Usage"]);
