@@ -4,15 +4,14 @@
 
 use crate::exit::{CliResult, Code, Failure, WithCode};
 use crate::load::{self, Loaded};
+use crate::signals::{SIGTERM, Signals};
 use anyhow::Context;
 use clap::Args;
 use mapf_core::solution_file::{self, SolutionFile, SourceLines};
-use mapf_core::{Budget, Outcome, SolveReport, Stats, validate};
+use mapf_core::{Budget, Limit, Outcome, SolveReport, Stats, validate};
 use mapf_solvers::{SolverSpec, parse};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// How many violations an invalid solver result prints.
@@ -73,8 +72,14 @@ struct StatsFile<'a> {
     scen: Option<String>,
     seed: u64,
     time_limit_s: f64,
-    /// Why an infeasible instance has no solution.
+    /// Why the run has no solution: an infeasible instance's reason, or which resource
+    /// limit it hit (`expansions: ...`, `memory: ...`).
     reason: Option<String>,
+    /// Whether a signal stopped the run early: the search (status `interrupted`) or the
+    /// improvement of its plan (status `solved`, a plan improved less than asked).
+    interrupted: bool,
+    /// Which signal: `SIGINT` or `SIGTERM`.
+    signal: Option<&'static str>,
 }
 
 pub fn run(args: &SolveArgs) -> CliResult<Code> {
@@ -93,17 +98,12 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         say("no --map given: solving the built-in default instance (`mapf gen default` writes it as files)".into());
     }
 
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = cancel.clone();
-    if let Err(e) = ctrlc::set_handler(move || {
-        // A second Ctrl-C while the search winds down ends the process at once.
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(Code::Interrupted.value().into());
-        }
-    }) {
-        say(format!("warning: Ctrl-C will not stop the search cleanly: {e}"));
+    let outputs = [&args.output, &args.stats].into_iter().flatten().cloned().collect();
+    let signals = Signals::new(outputs);
+    if let Err(e) = signals.install() {
+        say(format!("warning: Ctrl-C and SIGTERM will not stop the search cleanly: {e}"));
     }
-    let mut budget = Budget::unlimited().with_time_limit(args.time_limit).with_cancel(cancel);
+    let mut budget = Budget::unlimited().with_time_limit(args.time_limit).with_cancel(signals.cancel_flag());
     if let Some(n) = args.max_expansions {
         budget = budget.with_expansions(n);
     }
@@ -121,6 +121,8 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         args.time_limit.as_secs_f64()
     ));
     let report = solver.solve(instance, &budget);
+    // A signal during the search or the improvement that followed it.
+    let signal = signals.received_name();
     let SolveReport { outcome, stats } = &report;
     if let Some(auto) = &stats.auto {
         let s = if auto.threads == 1 { "" } else { "s" };
@@ -135,8 +137,9 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         // Cheaper groups that met a group committed before them in a parallel round.
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
+        let cut = if signal.is_some() { " (interrupted)" } else { "" };
         say(format!(
-            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed})",
+            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed}){cut}",
             imp.soc_before,
             ms / 1e3,
             imp.threads,
@@ -149,6 +152,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         Outcome::Infeasible(why) => {
             say(format!("infeasible: {why}"));
             Some(why.to_string())
+        }
+        Outcome::ResourceLimit(limit) => {
+            let why = limit_reason(*limit, args);
+            say(format!("resource limit: {why}"));
+            Some(why)
         }
         _ => None,
     };
@@ -167,9 +175,11 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             seed: args.solver.seed,
             time_limit_s: args.time_limit.as_secs_f64(),
             reason,
+            interrupted: signal.is_some(),
+            signal,
         };
         let json = serde_json::to_string_pretty(&file).context("serializing the stats").code(Code::Internal)?;
-        write_file(path, &(json + "\n"))?;
+        signals.write(path, &(json + "\n"))?;
     }
     let solution = match checked {
         Ok(s) => s,
@@ -191,9 +201,26 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             None => unsolved_file(&loaded, stats),
         };
         file.extra.push(("seed".into(), args.solver.seed.to_string()));
-        write_file(path, &solution_file::write(&file))?;
+        signals.write(path, &solution_file::write(&file))?;
     }
-    Ok(Code::of_status(outcome.status()))
+    Ok(match Code::of_status(outcome.status()) {
+        Code::Interrupted if signals.received() == Some(SIGTERM) => Code::Terminated,
+        code => code,
+    })
+}
+
+/// Which limit a `resource_limit` run hit, starting with its name (`expansions`,
+/// `memory`), as the summary prints it and the stats file's `reason` carries it.
+fn limit_reason(limit: Limit, args: &SolveArgs) -> String {
+    let given = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
+    match limit {
+        Limit::Expansions => {
+            format!("expansions: --max-expansions {} high-level expansions reached", given(args.max_expansions))
+        }
+        Limit::Memory => {
+            format!("memory: the search would pass its share of --memory-limit-mb {} MiB", given(args.memory_limit_mb))
+        }
+    }
 }
 
 /// The one-line summary: status, agents, SOC, LB, SOC/LB, time, expansions.
@@ -238,20 +265,52 @@ fn unsolved_file(loaded: &Loaded, stats: &Stats) -> SolutionFile {
     }
 }
 
-/// Fails early, before a long search, when `path` cannot be a file we write.
+/// Fails early, before a long search, when `path` cannot be a file we write: it must
+/// not be a folder, and a file must be creatable beside it (what [`write_file`] does:
+/// a temporary file, renamed over the target). A read-only folder, or one under /proc,
+/// fails here, naming the file and the reason, instead of after the search.
 fn check_writable(path: &Path) -> CliResult<()> {
     if path.is_dir() {
         return Err(Failure::input(format!("{}: is a directory, not a file", path.display())));
     }
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = folder_of(path);
     if !dir.is_dir() {
         return Err(Failure::input(format!("{}: the folder {} does not exist", path.display(), dir.display())));
     }
-    Ok(())
+    let probe = temp_beside(path);
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(Failure::input(format!(
+            "{}: cannot create a file in the folder {}: {e}",
+            path.display(),
+            dir.display()
+        ))),
+    }
 }
 
+/// The folder `path` is in (`.` for a bare file name).
+fn folder_of(path: &Path) -> &Path {
+    path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+}
+
+/// `.NAME.tmp-PID` beside `path`: where [`write_file`] writes before renaming.
+pub(crate) fn temp_beside(path: &Path) -> PathBuf {
+    let name = path.file_name().map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    folder_of(path).join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes `text` to `path` whole or not at all: into a temporary file beside it, then
+/// renamed over it, so an existing file is replaced only once the new one is complete.
 pub fn write_file(path: &Path, text: &str) -> CliResult<()> {
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display())).bad_input()
+    let temp = temp_beside(path);
+    let written = std::fs::write(&temp, text).and_then(|()| std::fs::rename(&temp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&temp);
+    }
+    written.with_context(|| format!("cannot write {}", path.display())).bad_input()
 }
 
 /// `VmHWM` of /proc/self/status in kB, where it exists (Linux).
