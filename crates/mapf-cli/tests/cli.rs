@@ -298,7 +298,9 @@ fn expansion_cap_exits_5() {
     let dir = temp("cap");
     let (map, scen) = corridor_instance(&dir);
     let (out, stats) = (dir.join("out.txt"), dir.join("stats.json"));
-    mapf(&["solve", "-m", &map, "-a", &scen, "--max-expansions", "1", "-o", &s(&out), "--stats", &s(&stats)])
+    // serial ECBS stops at exactly the cap (a parallel solver's threads may each start one)
+    let args = ["solve", "-m", &map, "-a", &scen, "--algo", "ecbs", "--max-expansions", "1"];
+    mapf(&[&args[..], &["-o", &s(&out), "--stats", &s(&stats)]].concat())
         .expect(5, &["resource_limit: 2 agents", "resource limit: expansions: --max-expansions 1 high-level"]);
     assert!(std::fs::read_to_string(&out).unwrap().contains("solved=0\n"));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
