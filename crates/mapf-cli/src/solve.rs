@@ -232,9 +232,9 @@ fn summary(report: &SolveReport) -> String {
         _ => "-".to_string(),
     };
     format!(
-        "{}: {} agents, SOC {}, LB {}, SOC/LB {ratio}, {:.3} s, HL {} / LL {} expansions",
+        "{}: {}, SOC {}, LB {}, SOC/LB {ratio}, {:.3} s, HL {} / LL {} expansions",
         report.outcome.status(),
-        s.agents,
+        mapf_core::agents(s.agents),
         num(s.soc),
         num(s.lb),
         s.runtime_ms / 1e3,
@@ -384,6 +384,14 @@ mod tests {
         }
         let greed = format!("[default: {} with pb-ecbs, else 0]", pb_ecbs::DEFAULT_GREED);
         assert!(help.contains(&greed), "no {greed} in {help}");
+    }
+
+    #[test]
+    fn one_agent_is_one_agent() {
+        let stats = Stats { agents: 1, ..Stats::default() };
+        let report = SolveReport { outcome: Outcome::Timeout, stats };
+        assert!(summary(&report).starts_with("timeout: 1 agent, SOC -"), "{}", summary(&report));
+        assert_eq!(mapf_core::agents(2), "2 agents");
     }
 
     #[test]

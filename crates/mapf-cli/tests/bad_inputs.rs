@@ -91,9 +91,9 @@ bad_map!(map_missing_map_line: "type octile\nheight 3\nwidth 3\n...\n...\n...\n"
 bad_map!(map_duplicate_header: "type octile\nheight 3\nwidth 3\nheight 3\nmap\n...\n...\n...\n" =>
     "error: bad.map:4: duplicate 'height' line (first on line 2)");
 bad_map!(map_row_too_short: "type octile\nheight 3\nwidth 3\nmap\n...\n..\n...\n" =>
-    "error: bad.map:6: row y=1 is too short: 2 characters but the header says width 3");
+    "error: bad.map:6: row y=1 (from 0) is too short: 2 characters but the header says width 3");
 bad_map!(map_row_too_long: "type octile\nheight 3\nwidth 3\nmap\n...\n....\n...\n" =>
-    "error: bad.map:6: row y=1 is too long: 4 characters but the header says width 3");
+    "error: bad.map:6: row y=1 (from 0) is too long: 4 characters but the header says width 3");
 bad_map!(map_too_few_rows: "type octile\nheight 4\nwidth 3\nmap\n...\n...\n...\n" =>
     "error: bad.map:8: too few rows: the map ends after 3 rows but the header says height 4");
 bad_map!(map_too_many_rows: "type octile\nheight 2\nwidth 3\nmap\n...\n...\n...\n" =>

@@ -118,7 +118,7 @@ fn pick_endpoints(
 pub fn random_instance(grid: Arc<Grid>, map_file: &str, k: usize, seed: u64) -> Result<Instance, GenError> {
     let (starts, goals) = random_agents(&grid, k, seed)?;
     let stem = std::path::Path::new(map_file).file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned());
-    let name = format!("{stem} random seed {seed} ({k} agents)");
+    let name = format!("{stem} random seed {seed} ({})", crate::agents(k));
     Ok(Instance::new(name, map_file, grid, starts, goals)?)
 }
 
@@ -148,7 +148,7 @@ pub fn corner_instance(k: usize, seed: u64) -> Result<Instance, GenError> {
     let square: Vec<Cell> =
         (side - s..side).flat_map(|y| (0..s).map(move |x| (x, y))).filter_map(|(x, y)| grid.cell_at(x, y)).collect();
     let (starts, goals) = pick_endpoints(&square, k, seed, "the 60x60 corner map")?;
-    let name = format!("corner-60-60 seed {seed} ({k} agents in the {s}x{s} corner)");
+    let name = format!("corner-60-60 seed {seed} ({} in the {s}x{s} corner)", crate::agents(k));
     Ok(Instance::new(name, "empty-60-60.map", Arc::new(grid), starts, goals)?)
 }
 

@@ -23,3 +23,8 @@ pub use solver::{
     AutoChoice, Budget, Handoff, HandoffSlot, ImproveFigures, Infeasibility, Limit, Outcome, PbFigures, PhaseTimes,
     SolveReport, Solver, Stats, Status, Stop, ThreadStats,
 };
+
+/// `1 agent`, `2 agents`: a count of agents in messages and names.
+pub fn agents(n: usize) -> String {
+    if n == 1 { "1 agent".to_string() } else { format!("{n} agents") }
+}

@@ -3,7 +3,8 @@
 //! [`load_instance`], which turns a map and the first K rows of a scenario into an
 //! [`Instance`].
 //!
-//! Lines and columns in errors are 1-based; line 0 means "not about one line".
+//! Lines in errors are 1-based (line 0 means "not about one line"); cells are named by `x`
+//! and `y` from 0, as `.scen` files name them.
 
 use crate::grid::{Cell, Grid};
 use crate::instance::{Instance, InstanceError};
@@ -196,9 +197,8 @@ pub fn parse_map(text: &str) -> Result<Grid, ParseError> {
                     return Err(ParseError::new(
                         no,
                         format!(
-                            "column {}: unexpected character {ch:?} in row y={y} (free: . G S; \
-                             blocked: @ O T W)",
-                            col + 1
+                            "unexpected character {ch:?} at x={col}, y={y} (x and y from 0, as in \
+                             .scen files; free: . G S; blocked: @ O T W)"
                         ),
                     ));
                 }
@@ -208,7 +208,7 @@ pub fn parse_map(text: &str) -> Result<Grid, ParseError> {
             let what = if len < w { "too short" } else { "too long" };
             return Err(ParseError::new(
                 no,
-                format!("row y={y} is {what}: {len} characters but the header says width {w}"),
+                format!("row y={y} (from 0) is {what}: {len} characters but the header says width {w}"),
             ));
         }
     }
@@ -558,8 +558,8 @@ mod tests {
         let rows = |r: &str| format!("{head}{r}");
         #[rustfmt::skip]
         let cases: &[(String, usize, &str)] = &[
-            (rows("...\n.x.\n"), 6, "column 2: unexpected character 'x'"),
-            ("height 1\nwidth 3\nmap\n. .\n".into(), 4, "column 2: unexpected character ' '"),
+            (rows("...\n.x.\n"), 6, "unexpected character 'x' at x=1, y=1 (x and y from 0"),
+            ("height 1\nwidth 3\nmap\n. .\n".into(), 4, "unexpected character ' ' at x=1, y=0"),
             (rows("...\n..\n"), 6, "too short"),
             (rows("....\n...\n"), 5, "too long"),
             (rows("...\n"), 6, "too few rows"),
