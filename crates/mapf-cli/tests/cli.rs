@@ -246,6 +246,8 @@ fn bad_parameters_exit_2_naming_the_problem() {
         (&["--algo", "ecbs", "--distribution", "random"], "--distribution random: this option is for --algo dp-ecbs"),
         (&["--alpha", "4"], "--alpha 4: this option is for --algo pb-ecbs only (not auto)"),
         (&["--seed", "-1"], "must be a whole number >= 0"),
+        (&["--algo", "dp-ecbs", "--threads", "100000"], "--threads 100000: at most 256 threads"),
+        (&["--algo", "pb-ecbs", "--threads", "4000"], "--threads 4000: at most 256 threads"),
         (&["--ll-cap", "-1"], "must be a whole number >= 0"),
         (&["--max-expansions", "0"], "--max-expansions"),
         (&["--algo", "cbs"], "--algo"),

@@ -197,6 +197,11 @@ pub enum SpecError {
     BadValue { option: String, reason: String },
 }
 
+/// The most threads a solver or the improvement may be given: each thread holds its own
+/// search scratch space, and a count the OS cannot start would fail mid-run instead of
+/// before it.
+pub const MAX_THREADS: usize = 256;
+
 const EVERY: &[Algo] = &Algo::ALL;
 const PARALLEL: &[Algo] = &[Algo::Auto, Algo::DpEcbs, Algo::PbEcbs];
 const DP: &[Algo] = &[Algo::DpEcbs];
@@ -252,6 +257,11 @@ impl SolverSpec {
         let zero = |v: Option<usize>| v == Some(0);
         if zero(self.threads) || zero(self.alpha) || zero(self.root_batch) || zero(self.improve_threads) {
             return bad("threads, alpha, root-batch, improve-threads", "must be at least 1");
+        }
+        for (flag, n) in [("threads", self.threads), ("improve-threads", self.improve_threads)] {
+            if let Some(n) = n.filter(|&n| n > MAX_THREADS) {
+                return bad(&format!("--{flag} {n}"), &format!("at most {MAX_THREADS} threads"));
+            }
         }
         if self.min_yield.is_some_and(|y| !(0.0..=1.0).contains(&y)) {
             return bad("--min-yield", "must be a number from 0 to 1");
@@ -450,6 +460,13 @@ mod tests {
             assert!(e.to_string().contains(what), "{text}: {e}");
         }
         assert!(toml::from_str::<SolverSpec>("alpah = 3").is_err(), "unknown keys are refused");
+        for args in
+            ["--algo dp-ecbs --threads 100000", "--algo pb-ecbs --threads 257", "--improve 1 --improve-threads 4000"]
+        {
+            let e = parse(args).unwrap().check().unwrap_err().to_string();
+            assert!(e.contains(&format!("at most {MAX_THREADS} threads")), "{args}: {e}");
+        }
+        assert!(parse(&format!("--algo dp-ecbs --threads {MAX_THREADS}")).unwrap().check().is_ok());
         for bad in ["--w 0.5", "--threads 0", "--threads -1", "--seed -1", "--ll-cap -1", "--min-yield 2"] {
             assert!(parse(bad).is_err(), "{bad}");
         }
