@@ -7,7 +7,7 @@ use crate::exit::{CliResult, Code, Failure, WithCode};
 use crate::load;
 use clap::Args;
 use mapf_core::InstanceError;
-use mapf_core::dist::UNREACHABLE;
+use mapf_core::dist::{DistTable, UNREACHABLE};
 use mapf_core::movingai::LoadError;
 use mapf_core::solution_file::{self, Mismatch};
 use mapf_core::validate::{ViolationKind, validate};
@@ -112,7 +112,6 @@ pub fn run(args: &ValidateArgs) -> CliResult<Code> {
     // (a bound for all the file's agents says nothing about the first K of them)
     if let Some(lb) = file.soc_lb.filter(|_| k == file.agents) {
         let at = file.source.key("soc_lb").map_or(String::new(), |line| format!("{shown}:{line}: "));
-        let distances = sum_of_distances(instance);
         match soc {
             Some(soc) if lb > soc => {
                 println!(
@@ -120,11 +119,15 @@ pub fn run(args: &ValidateArgs) -> CliResult<Code> {
                 );
                 problems += 1;
             }
-            _ if lb < distances => println!(
-                "warning: {at}soc_lb={lb} is below the sum of the agents' shortest distances, {distances}, a bound \
-                 any checker can compute"
-            ),
-            _ => {}
+            _ => {
+                let distances = sum_of_distances(instance);
+                if lb < distances {
+                    println!(
+                        "warning: {at}soc_lb={lb} is below the sum of the agents' shortest distances, {distances}, \
+                         a bound any checker can compute"
+                    );
+                }
+            }
         }
     }
     if !file.solved {
@@ -150,7 +153,8 @@ pub fn run(args: &ValidateArgs) -> CliResult<Code> {
 /// The sum of the agents' shortest start-goal distances: a lower bound on any plan's SOC
 /// (an agent that cannot reach its goal adds nothing; its plan is invalid anyway).
 fn sum_of_distances(instance: &mapf_core::Instance) -> u64 {
-    let tables = lowlevel::build_all(&instance.grid, &instance.goals);
-    let reachable = instance.starts.iter().zip(&tables).map(|(&s, t)| t.get(s)).filter(|&d| d != UNREACHABLE);
+    // one table at a time: a table per goal held at once would be the search's memory
+    let distance = |(&start, &goal)| DistTable::bfs(&instance.grid, goal).get(start);
+    let reachable = instance.starts.iter().zip(&instance.goals).map(distance).filter(|&d| d != UNREACHABLE);
     reachable.map(u64::from).sum()
 }

@@ -507,25 +507,14 @@ fn generated_instances_solve() {
 #[test]
 fn ctrl_c_interrupts_with_130_and_writes_stats() {
     let dir = temp("ctrl-c");
-    mapf(&["gen", "random-map", "--width", "32", "--height", "32", "-k", "600", "--out-dir", &s(&dir), "--name", "d"])
-        .expect(0, &[]);
-    let stats = dir.join("stats.json");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mapf"))
-        .args(["solve", "-a", &s(&dir.join("d.scen")), "-t", "60", "--stats", &s(&stats)])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    // the handler is installed before this line is printed
-    let started = lines.by_ref().map_while(Result::ok).any(|l| l.starts_with("solving "));
-    assert!(started);
-    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(kill.success());
-    let rest: Vec<String> = lines.map_while(Result::ok).collect();
-    let status = child.wait().unwrap();
+    let (mut child, rest) = spawn_solving(&long_run(&dir));
+    send(&child, "-INT");
+    let status = wait_at_most(&mut child, 60);
+    let rest = rest.join().unwrap();
     assert_eq!(status.code(), Some(130), "{rest:?}");
     assert!(rest.iter().any(|l| l.starts_with("interrupted: 600 agents")), "{rest:?}");
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
     assert_eq!(json["stats"]["status"], "interrupted");
 }
 
