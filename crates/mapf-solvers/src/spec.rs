@@ -294,10 +294,7 @@ impl SolverSpec {
     /// improvement after it when `improve > 0`.
     pub fn build(&self) -> Result<Box<dyn Solver>, SpecError> {
         self.check()?;
-        let search: Box<dyn Solver> = match self.algo {
-            Algo::Auto => Box::new(Auto::new(self.clone())),
-            algo => self.search(algo, self.threads()),
-        };
+        let search = self.search(self.algo, self.threads());
         if self.improve == 0.0 {
             return Ok(search);
         }
@@ -310,21 +307,21 @@ impl SolverSpec {
         Ok(Box::new(Improving { inner: search, config }))
     }
 
-    /// The search `algo` (not `auto`) on `threads` threads with this specification's
-    /// options.
+    /// The search `algo` on `threads` threads with this specification's options (`auto`:
+    /// the solver that picks per instance, then calls this with its pick).
     pub(crate) fn search(&self, algo: Algo, threads: usize) -> Box<dyn Solver> {
+        // each solver's own defaults for what is not given (PB-ECBS has its own greed)
+        let defaults = if algo == Algo::PbEcbs { PbConfig::default().ecbs } else { EcbsConfig::default() };
         let ecbs = EcbsConfig {
             w: self.w,
             bypass: self.bypass,
-            ll_effort_cap: match self.ll_cap {
-                None => Some(ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP),
-                Some(cap) => (cap > 0).then_some(cap),
-            },
-            ll_greed: self.ll_greed.unwrap_or(if algo == Algo::PbEcbs { pb_ecbs::DEFAULT_GREED } else { 0 }),
-            ..EcbsConfig::default()
+            ll_effort_cap: self.ll_cap.map_or(defaults.ll_effort_cap, |cap| (cap > 0).then_some(cap)),
+            ll_greed: self.ll_greed.unwrap_or(defaults.ll_greed),
+            ..defaults
         };
         match algo {
-            Algo::Ecbs | Algo::Auto => Box::new(Ecbs::new(ecbs)),
+            Algo::Auto => Box::new(Auto::new(self.clone())),
+            Algo::Ecbs => Box::new(Ecbs::new(ecbs)),
             Algo::DpEcbs => Box::new(DpEcbs::new(DpConfig {
                 ecbs,
                 threads,
