@@ -96,13 +96,62 @@ struct RootFigures {
 }
 
 /// Runs `work(i, expander i)` on a scoped thread per expander (so none outlives the
-/// call) and returns what each returned, in thread order.
-fn on_threads<T: Send>(expanders: &mut [Expander], work: impl Fn(usize, &mut Expander) -> T + Sync) -> Vec<T> {
+/// call) and returns what each returned, in thread order; or, if the system will not
+/// start them all, the error, with no thread having begun its work (they wait at a gate
+/// until every one is started).
+fn on_threads<T: Send>(
+    expanders: &mut [Expander],
+    work: impl Fn(usize, &mut Expander) -> T + Sync,
+) -> std::io::Result<Vec<T>> {
     let work = &work;
+    let gate = Gate::default();
+    let gate = &gate;
     std::thread::scope(|s| {
-        let handles: Vec<_> = expanders.iter_mut().enumerate().map(|(i, ex)| s.spawn(move || work(i, ex))).collect();
-        handles.into_iter().map(|h| h.join().expect("a DP-ECBS thread panicked")).collect()
+        let mut handles = Vec::with_capacity(expanders.len());
+        let mut refused = None;
+        for (i, ex) in expanders.iter_mut().enumerate() {
+            let started = std::thread::Builder::new()
+                .name(format!("dp-ecbs-{i}"))
+                .spawn_scoped(s, move || gate.wait().then(|| work(i, ex)));
+            match started {
+                Ok(h) => handles.push(h),
+                Err(e) => {
+                    refused = Some(e);
+                    break;
+                }
+            }
+        }
+        gate.open(refused.is_none());
+        let done: Vec<Option<T>> = handles.into_iter().map(|h| h.join().expect("a DP-ECBS thread panicked")).collect();
+        match refused {
+            Some(e) => Err(e),
+            None => Ok(done.into_iter().map(|d| d.expect("every thread ran")).collect()),
+        }
     })
+}
+
+/// Where started threads wait until every thread of the run is started: `open(true)`
+/// lets them work, `open(false)` sends them home. (std's lock, not parking_lot's: a
+/// thread sent home must not need memory, and parking_lot's first wait on a thread
+/// allocates that thread's record.)
+#[derive(Default)]
+struct Gate {
+    state: std::sync::Mutex<Option<bool>>,
+    opened: std::sync::Condvar,
+}
+
+impl Gate {
+    fn open(&self, go: bool) {
+        *self.state.lock().unwrap_or_else(|e| e.into_inner()) = Some(go);
+        self.opened.notify_all();
+    }
+
+    /// Blocks until the gate opens; whether to work.
+    fn wait(&self) -> bool {
+        let state = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        let state = self.opened.wait_while(state, |s| s.is_none()).unwrap_or_else(|e| e.into_inner());
+        state.unwrap_or(false)
+    }
 }
 
 /// Fills in `stats` from the threads' figures (thread 0's root among them, if it built

@@ -16,7 +16,7 @@ use ecbs_serial::ecbs::run_with;
 use ecbs_serial::shell;
 use ecbs_serial::{BeforeExpand, EcbsConfig, Expander, HlNode, Problem};
 use lowlevel::Failure;
-use mapf_core::{Budget, Outcome, Stats, Stop, ThreadStats};
+use mapf_core::{Budget, Limit, Outcome, Stats, Stop, ThreadStats};
 use parking_lot::{Condvar, Mutex};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed, Ordering::SeqCst};
@@ -178,6 +178,9 @@ pub fn search(
         }
         (ThreadStats { expanded: ex.counters.expanded, ..entrant.figures }, root)
     });
+    let Ok(figures) = figures else {
+        return Outcome::ResourceLimit(Limit::Threads { asked: threads });
+    };
     record_threads(stats, &expanders, figures);
     stats.peak_nodes = race.peak_nodes.load(Relaxed);
     stats.peak_node_bytes = race.peak_bytes.load(Relaxed);

@@ -9,7 +9,7 @@ use crate::{Distribution, DpConfig, RootFigures, on_threads, record_threads, thr
 use ecbs_serial::shell;
 use ecbs_serial::{Expander, Expansion, FocalQueue, HlNode, Problem, PushNode};
 use lowlevel::{Failure, threshold_of};
-use mapf_core::{Budget, Infeasibility, Outcome, Stats, ThreadStats};
+use mapf_core::{Budget, Infeasibility, Limit, Outcome, Stats, ThreadStats};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use std::sync::Arc;
@@ -32,7 +32,10 @@ pub fn search(
     let threads = config.threads.max(1);
     let shared = Shared::new(threads);
     let mut expanders: Vec<Expander> = (0..threads).map(|_| shell::expander(problem.clone(), &config.ecbs)).collect();
-    let figures = on_threads(&mut expanders, |i, ex| work(i, &shared, ex, budget, rule, config.seed));
+    let figures = match on_threads(&mut expanders, |i, ex| work(i, &shared, ex, budget, rule, config.seed)) {
+        Ok(f) => f,
+        Err(_) => return Outcome::ResourceLimit(Limit::Threads { asked: threads }),
+    };
     record_threads(stats, &expanders, figures);
     stats.peak_nodes = shared.peak_live.load(Relaxed);
     stats.peak_node_bytes = shared.peak_bytes.load(Relaxed);
@@ -79,8 +82,12 @@ pub fn work(
     while !shared.is_done() {
         let received = shared.drain_and_raise(me, &mut open);
         stats.received += received as u64;
-        // every thread has scratch space like this one's
-        let held = || ex.problem.fixed_bytes() + ex.scratch_bytes() * n as u64 + shared.bytes.load(Relaxed);
+        // every thread has scratch space and queue tables like this one's
+        let held = || {
+            ex.problem.fixed_bytes()
+                + (ex.scratch_bytes() + open.overhead_bytes()) * n as u64
+                + shared.bytes.load(Relaxed)
+        };
         if let Err(s) = budget.check_held(shared.expansions.load(Relaxed), held) {
             shared.finish(Finish::Stopped(s));
             break;
@@ -112,7 +119,7 @@ pub fn work(
             stats.idle_ms += t.elapsed().as_secs_f64() * 1e3;
             continue;
         }
-        shared.sub_bytes(node.bytes());
+        shared.sub_bytes(node.freed_bytes());
         shared.expansions.fetch_add(1, Relaxed);
         stats.expanded += 1;
         match ex.expand(node, lb, budget) {
@@ -158,5 +165,6 @@ pub fn work(
             }
         }
     }
+    open.free();
     (stats, root_figures)
 }

@@ -147,7 +147,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         let Some(lb_min) = queue.lb_min() else {
             break Outcome::Infeasible(Infeasibility::Exhausted);
         };
-        if let Err(s) = hook.check(budget, ex, queue.len(), bytes) {
+        if let Err(s) = hook.check(budget, ex, queue.len(), bytes + queue.overhead_bytes()) {
             break s.into();
         }
         let threshold = threshold_of(w, lb_min);
@@ -156,7 +156,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         // `lb == LB_min` is always in FOCAL; OPEN is only a guard.
         let mut node = queue.pop_focal().or_else(|| queue.pop_open()).expect("queue is not empty");
         debug_assert!(node.cost <= threshold_of(w, node.lb), "node cost {} over w * lb {}", node.cost, node.lb);
-        bytes -= node.bytes();
+        bytes -= node.freed_bytes();
         if !node.conflicts.is_empty()
             && let Err(s) = hook.before_expand(&mut node, lb_min, ex, budget)
         {
@@ -184,10 +184,11 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
             }
         }
         peak_nodes = peak_nodes.max(queue.len() as u64);
-        peak_bytes = peak_bytes.max(bytes);
+        peak_bytes = peak_bytes.max(bytes + queue.overhead_bytes());
     };
     stats.peak_nodes = peak_nodes;
     stats.peak_node_bytes = peak_bytes;
+    queue.free();
     stop
 }
 
@@ -200,5 +201,30 @@ impl PushNode for FocalQueue<HlNode> {
     fn push_node(&mut self, node: HlNode) -> u64 {
         let (lb, cost, conflicts) = (node.lb, node.cost, node.conflicts.len() as u64);
         self.push(node, lb, cost, conflicts)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expand::Problem;
+    use mapf_core::{Grid, Limit};
+    use std::sync::Arc;
+
+    /// A search that stops on a large tree leaves the freeing of its nodes to the
+    /// background thread ([`crate::reap`]), so that it returns at once.
+    #[test]
+    fn a_stopped_search_frees_its_large_tree_in_the_background() {
+        // two agents that must swap ends of a three-cell corridor: no solution, and a
+        // tree that grows by a node or two per expansion
+        let grid = Arc::new(Grid::from_ascii("..."));
+        let instance = Instance::from_coords("swap", "corridor", grid, &[(0, 0), (2, 0)], &[(2, 0), (0, 0)]).unwrap();
+        let mut ex = Expander::new(Arc::new(Problem::new(instance, 2.0)), true, Some(DEFAULT_LL_EFFORT_CAP));
+        let before = crate::reap::handed_over();
+        let mut stats = Stats::default();
+        let outcome = run(&mut ex, &Budget::unlimited().with_expansions(20_000), &mut stats);
+        assert!(matches!(outcome, Outcome::ResourceLimit(Limit::Expansions)), "{outcome:?}");
+        assert!(stats.peak_nodes >= 4096, "a tree of {} nodes is too small for the test", stats.peak_nodes);
+        assert!(crate::reap::handed_over() > before, "the tree was freed on the search's thread");
     }
 }

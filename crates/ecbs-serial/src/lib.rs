@@ -1,6 +1,7 @@
 //! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue, the expander (split, incremental conflicts, bypass) and the shell of a run.
+//! queue, the expander (split, incremental conflicts, bypass), the shell of a run, and
+//! the background freeing of large trees.
 
 pub mod bypass;
 pub mod conflict;
@@ -8,6 +9,7 @@ pub mod ecbs;
 pub mod expand;
 pub mod node;
 pub mod queue;
+pub mod reap;
 pub mod shell;
 
 pub use bypass::Admission;

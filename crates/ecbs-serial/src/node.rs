@@ -21,6 +21,16 @@ pub struct ConstraintLink {
     pub parent: Option<Arc<ConstraintLink>>,
 }
 
+/// The two reference counts in front of an `Arc`'s value.
+const ARC_COUNTS: usize = 16;
+
+/// The bytes the allocator takes for a request of `bytes`: glibc's malloc (and most
+/// others on 64-bit systems) puts an 8-byte header in front of each chunk and rounds
+/// chunks up to 16 bytes, 32 at least; an empty request takes nothing.
+pub fn heap_chunk(bytes: usize) -> u64 {
+    if bytes == 0 { 0 } else { (bytes + 8).next_multiple_of(16).max(32) as u64 }
+}
+
 /// A node of the high-level search tree.
 #[derive(Clone, Debug)]
 pub struct HlNode {
@@ -71,16 +81,33 @@ impl HlNode {
         })
     }
 
-    /// Estimated bytes this node keeps alive on its own: its tables, its conflicts and
-    /// the path its split created (other paths are shared with ancestors).
+    /// Estimated bytes this node keeps alive on its own, as the allocator hands them
+    /// out ([`heap_chunk`]): the node itself, its tables and conflict list at their
+    /// capacities, and [`HlNode::shared_bytes`].
     pub fn bytes(&self) -> u64 {
-        let own_path = self.paths.iter().map(|p| p.len()).max().unwrap_or(0);
-        (std::mem::size_of::<HlNode>()
-            + self.paths.len() * (std::mem::size_of::<SharedPath>() + 4)
-            + self.conflicts.len() * std::mem::size_of::<Conflict>()
-            + own_path * std::mem::size_of::<Cell>()
-            + std::mem::size_of::<ConstraintLink>()
-            + 32) as u64
+        std::mem::size_of::<HlNode>() as u64
+            + heap_chunk(self.paths.capacity() * std::mem::size_of::<SharedPath>())
+            + heap_chunk(self.lbs.capacity() * std::mem::size_of::<u32>())
+            + heap_chunk(self.conflicts.capacity() * std::mem::size_of::<Conflict>())
+            + self.shared_bytes()
+    }
+
+    /// The part of [`HlNode::bytes`] that the node's children share and so keep alive
+    /// after the node is expanded: the paths it made (the root's every path, a child's
+    /// the longest, standing for the one its split replanned) and its constraint link.
+    pub fn shared_bytes(&self) -> u64 {
+        let path = |p: &SharedPath| heap_chunk(ARC_COUNTS + p.len() * std::mem::size_of::<Cell>());
+        let paths = if self.depth == 0 {
+            self.paths.iter().map(path).sum()
+        } else {
+            self.paths.iter().max_by_key(|p| p.len()).map_or(0, path)
+        };
+        paths + self.constraints.as_ref().map_or(0, |_| heap_chunk(ARC_COUNTS + std::mem::size_of::<ConstraintLink>()))
+    }
+
+    /// What expanding the node gives back: [`HlNode::bytes`] less what its children keep.
+    pub fn freed_bytes(&self) -> u64 {
+        self.bytes() - self.shared_bytes()
     }
 
     /// The conflict to split on under `choice`; every rule is a function of the node

@@ -7,6 +7,9 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+/// Slots from which [`FocalQueue::free`] frees in the background.
+const REAP_FROM: usize = 4096;
+
 #[derive(Debug)]
 struct Slot<T> {
     item: T,
@@ -156,6 +159,31 @@ impl<T> FocalQueue<T> {
             }
         }
         None
+    }
+
+    /// Estimated bytes of the queue's own tables beyond the items it holds: every slot's
+    /// bookkeeping, the empty slots, and the three heaps' entries (deleted lazily, so
+    /// there may be more of them than items). Entries in use, not capacities: a large
+    /// table's unused capacity is address space the system has not given memory to yet.
+    pub fn overhead_bytes(&self) -> u64 {
+        let slot = std::mem::size_of::<Option<Slot<T>>>();
+        let item = std::mem::size_of::<T>();
+        let bytes = self.slots.len() * slot - self.len * item
+            + self.free.len() * std::mem::size_of::<usize>()
+            + (self.open.len() + self.pending.len()) * std::mem::size_of::<Reverse<(u64, u64, usize)>>()
+            + self.focal.len() * std::mem::size_of::<Reverse<(u64, u64, u64, usize)>>();
+        bytes as u64
+    }
+
+    /// Gives the queue back to the allocator: a large one on the background thread of
+    /// [`crate::reap`], so that a search that stops does not spend its time freeing.
+    pub fn free(self)
+    where
+        T: Send + 'static,
+    {
+        if self.slots.len() >= REAP_FROM {
+            crate::reap::drop_later(self);
+        }
     }
 
     /// Removes and returns every item (for handing work to another thread).

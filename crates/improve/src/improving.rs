@@ -133,7 +133,12 @@ impl<S: Solver> Solver for Improving<S> {
             (a, b) => a.or(b),
         };
         let limits = Limits {
-            budget: Budget { deadline, cancel: budget.cancel.clone(), ..Budget::default() },
+            budget: Budget {
+                deadline,
+                cancel: budget.cancel.clone(),
+                resident: budget.resident.clone(),
+                ..Budget::default()
+            },
             max_tries: self.config.max_tries,
         };
         // The tables count against the improvement's time when they are built here.

@@ -103,7 +103,13 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     if let Err(e) = signals.install() {
         say(format!("warning: Ctrl-C and SIGTERM will not stop the search cleanly: {e}"));
     }
-    let mut budget = Budget::unlimited().with_time_limit(args.time_limit).with_cancel(signals.cancel_flag());
+    // The process ends with the search: the budget watches its resident size, so that
+    // the search stops in time for the process to exit by the limit.
+    let cap = args.memory_limit_mb.map(resident_cap_bytes);
+    let mut budget = Budget::unlimited()
+        .with_time_limit(args.time_limit)
+        .with_cancel(signals.cancel_flag())
+        .with_resident_watch(cap);
     if let Some(n) = args.max_expansions {
         budget = budget.with_expansions(n);
     }
@@ -148,6 +154,12 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             imp.tried
         ));
     }
+    if let Some(imp) = &stats.improve {
+        let asked = args.solver.improve_threads.unwrap_or(args.solver.threads());
+        if imp.threads < asked as u64 {
+            say(format!("note: the system would not start {asked} improvement threads; the improvement ran on 1"));
+        }
+    }
     let reason = match outcome {
         Outcome::Infeasible(why) => {
             say(format!("infeasible: {why}"));
@@ -168,7 +180,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
     if let Some(path) = &args.stats {
         let file = StatsFile {
             stats,
-            peak_rss_kb: peak_rss_kb(),
+            peak_rss_kb: mapf_core::resident::peak_resident_kb(),
             instance: &instance.name,
             map: loaded.map.as_ref().map(|p| p.display().to_string()),
             scen: loaded.scen.as_ref().map(|p| p.display().to_string()),
@@ -217,8 +229,12 @@ fn limit_reason(limit: Limit, args: &SolveArgs) -> String {
         Limit::Expansions => {
             format!("expansions: --max-expansions {} high-level expansions reached", given(args.max_expansions))
         }
-        Limit::Memory => {
-            format!("memory: the search would pass its share of --memory-limit-mb {} MiB", given(args.memory_limit_mb))
+        Limit::Memory => match args.memory_limit_mb {
+            Some(mb) => format!("memory: the search would pass its share of --memory-limit-mb {mb} MiB"),
+            None => "memory: the system could not give the search the memory it asked for".to_string(),
+        },
+        Limit::Threads { asked } => {
+            format!("threads: the system would not start {asked} threads; ask for fewer with --threads")
         }
     }
 }
@@ -314,22 +330,23 @@ pub fn write_file(path: &Path, text: &str) -> CliResult<()> {
 }
 
 /// `VmHWM` of /proc/self/status in kB, where it exists (Linux).
-fn peak_rss_kb() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line["VmHWM:".len()..].trim().trim_end_matches("kB").trim().parse().ok()
-}
-
 /// What `--memory-limit-mb` leaves the search's own estimate
-/// ([`mapf_core::Budget::max_memory_bytes`]) so that the process's resident memory stays
-/// under the limit: 16 MiB for the program, its instance and its threads, then a third
-/// on top of the estimate for what it leaves out: the allocator's overhead (worst with
-/// PB-ECBS's threads allocating in parallel), buffers being moved, short-lived lists.
-/// Measured on warehouse-20-40-10-2-2 with 4000 agents: peak RSS under the limit for
-/// every solver at every limit tried (docs/bad-inputs.md).
+/// ([`mapf_core::Budget::max_memory_bytes`]): 16 MiB less for the program, its instance
+/// and its threads, and a tenth less for what the estimate leaves out (short-lived lists,
+/// buffers being moved). The estimate counts the allocator's chunks; the resident cap
+/// ([`resident_cap_bytes`]) checks the real figure beside it.
 pub fn search_budget_bytes(limit_mb: u64) -> u64 {
     const PROGRAM_BYTES: u64 = 16 << 20;
-    limit_mb.saturating_mul(1 << 20).saturating_sub(PROGRAM_BYTES) / 4 * 3
+    limit_mb.saturating_mul(1 << 20).saturating_sub(PROGRAM_BYTES) / 10 * 9
+}
+
+/// The resident size at which a run with `--memory-limit-mb` stops: the limit less a
+/// margin (a twentieth of it, 4 MiB at least) for what the process still allocates
+/// after the stop (the summary, the stats, the plan) and for the growth between two
+/// reads of the resident size.
+pub fn resident_cap_bytes(limit_mb: u64) -> u64 {
+    let limit = limit_mb.saturating_mul(1 << 20);
+    limit.saturating_sub((limit / 20).max(4 << 20))
 }
 
 #[cfg(test)]
@@ -402,17 +419,14 @@ mod tests {
     }
 
     #[test]
-    fn peak_rss_is_read_on_linux() {
-        if Path::new("/proc/self/status").exists() {
-            assert!(peak_rss_kb().is_some_and(|kb| kb > 0));
-        }
-    }
-
-    #[test]
     fn the_memory_limit_leaves_room_for_the_program() {
         assert_eq!(search_budget_bytes(16), 0);
         assert_eq!(search_budget_bytes(1), 0);
-        assert_eq!(search_budget_bytes(116), 75 << 20);
-        assert_eq!(search_budget_bytes(u64::MAX), u64::MAX / 4 * 3 - (12 << 20));
+        assert_eq!(search_budget_bytes(116), 90 << 20);
+        assert!(search_budget_bytes(u64::MAX) > u64::MAX / 10 * 8);
+        // the resident cap: a twentieth below the limit, 4 MiB at least
+        assert_eq!(resident_cap_bytes(1000), (1000 << 20) - (1000 << 20) / 20);
+        assert_eq!(resident_cap_bytes(40), 36 << 20);
+        assert_eq!(resident_cap_bytes(2), 0);
     }
 }

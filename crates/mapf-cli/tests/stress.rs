@@ -16,8 +16,15 @@
 //! - `memory_budget_ends_the_search` (always on): a small memory budget on a dense
 //!   instance ends every solver with `ResourceLimit(Memory)`, the nodes held at most one
 //!   node's worth above the budget (DP-ECBS: two per thread, see the test).
+//! - `peak_rss_stays_under_the_memory_limit_on_a_growing_tree` and
+//!   `peak_rss_stays_under_the_cli_memory_limit_on_a_large_instance` (always on, Linux):
+//!   the CLI's `--memory-limit-mb` holds the peak resident size under the limit, on a
+//!   tree that grows to the limit and on an instance dominated by distance tables.
+//! - `the_process_ends_by_its_time_limit_on_a_growing_tree` (always on): the CLI's whole
+//!   process ends soon after `-t`, on a tree that grows all the while (a loose bound).
 //! - `deadline_overshoot` (ignored): how late each solver returns after its deadline, at
-//!   1 to 8 threads, on an instance too hard to finish. A report, never a timed unit test.
+//!   1 to 8 threads, on an instance too hard to finish, and how late the whole process
+//!   ends on a growing tree, at limits of 1 to 30 s. A report, never a timed unit test.
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
@@ -421,6 +428,97 @@ fn peak_rss_stays_under_the_cli_memory_limit_on_a_large_instance() {
     }
 }
 
+/// Writes a corridor of 16 cells with a one-cell pocket under its second cell, and two
+/// agents that must pass each other through the pocket, into a fresh folder named after
+/// `test`; returns the map and the scenario. The instance is solvable, but at w = 1 the
+/// high-level tree of every solver here grows for as long as it is let, by about 20 MB
+/// a second: the case for limits on a tree that grows, not on distance tables.
+fn pocket_corridor(test: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("mapf-stress-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (map, scen) = (dir.join("pocket.map"), dir.join("pocket.scen"));
+    let rows = format!("{}\n@.{}\n", ".".repeat(16), "@".repeat(14));
+    std::fs::write(&map, format!("type octile\nheight 2\nwidth 16\nmap\n{rows}")).unwrap();
+    let agents = "version 1\n0\tpocket.map\t16\t2\t15\t0\t2\t0\t13\n0\tpocket.map\t16\t2\t2\t0\t15\t0\t13\n";
+    std::fs::write(&scen, agents).unwrap();
+    (map, scen)
+}
+
+/// The CLI on the pocket corridor at w = 1 with `algo` and `extra` arguments.
+fn pocket_command(map: &Path, scen: &Path, algo: &[&str], extra: &[&str]) -> std::process::Command {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_mapf"));
+    cmd.arg("solve").arg("-m").arg(map).arg("-a").arg(scen).args(["-w", "1", "--algo"]).args(algo).args(extra);
+    cmd
+}
+
+/// The solvers of the growing-tree tests, as CLI arguments.
+const GROWING_TREE_SOLVERS: [&[&str]; 4] =
+    [&["ecbs"], &["dp-ecbs", "--threads", "2"], &["pb-ecbs", "--threads", "2"], &["dp-ecbs", "--threads", "64"]];
+
+#[test]
+fn peak_rss_stays_under_the_memory_limit_on_a_growing_tree() {
+    assert!(Path::new("/proc/self/status").exists(), "this test reads the peak RSS from /proc, which is missing");
+    let (map, scen) = pocket_corridor("rss");
+    let limit_mb = 64;
+    for algo in GROWING_TREE_SOLVERS {
+        let cmd = pocket_command(&map, &scen, algo, &["-t", "120", "--memory-limit-mb", &limit_mb.to_string()]);
+        let (status, peak_kb) = run_and_watch_rss(cmd);
+        eprintln!("{algo:?} --memory-limit-mb {limit_mb}: {status}, peak RSS {:.1} MiB", peak_kb as f64 / 1024.0);
+        assert_eq!(status.code(), Some(5), "{algo:?}: not stopped by the memory limit");
+        assert!(peak_kb < limit_mb * 1024, "{algo:?}: peak RSS {peak_kb} kB over the {limit_mb} MiB limit");
+        // the tree, not the program, filled the limit
+        assert!(peak_kb > limit_mb * 1024 / 2, "{algo:?}: stopped at {peak_kb} kB, far below the limit");
+    }
+}
+
+/// The whole process's wall time, from its start to its exit, with `-t limit`.
+fn process_wall(map: &Path, scen: &Path, algo: &[&str], limit: f64) -> (Option<i32>, Duration) {
+    let cmd = pocket_command(map, scen, algo, &["-t", &limit.to_string()]);
+    let started = Instant::now();
+    let (status, _) = run_and_watch_rss(cmd);
+    (status.code(), started.elapsed())
+}
+
+#[test]
+fn the_process_ends_by_its_time_limit_on_a_growing_tree() {
+    let (map, scen) = pocket_corridor("deadline");
+    for algo in GROWING_TREE_SOLVERS {
+        let (code, wall) = process_wall(&map, &scen, algo, 2.0);
+        eprintln!("{algo:?} -t 2: exit {code:?} after {:.3} s", wall.as_secs_f64());
+        assert_eq!(code, Some(3), "{algo:?}: not a timeout");
+        // a bound loose enough for a loaded machine; `deadline_overshoot` reports the
+        // real figures and holds them to 100 ms
+        assert!(wall < Duration::from_secs_f64(2.5), "{algo:?}: the process ended {wall:?} after its start");
+    }
+}
+
+/// `mapf args` with its address space capped at 400 MB (`ulimit -v`): room for the
+/// program, not for 256 threads' stacks of 2 MiB each. Returns the exit code and stderr.
+fn run_with_little_address_space(args: &[&str]) -> (Option<i32>, String) {
+    let out = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 400000 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_mapf"))
+        .args(args)
+        .output()
+        .expect("sh runs");
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn threads_the_system_will_not_start_end_the_run_with_exit_5() {
+    let (map, scen) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
+    let (map, scen) = (map.to_str().unwrap(), scen.to_str().unwrap());
+    let base = ["solve", "-m", map, "-a", scen, "-k", "50", "-t", "20", "--threads", "256", "--algo"];
+    let refused = "resource limit: threads: the system would not start 256 threads; ask for fewer with --threads";
+    for algo in [&["dp-ecbs"][..], &["dp-ecbs", "--distribution", "random"], &["pb-ecbs"], &["auto"]] {
+        let args: Vec<&str> = base.iter().copied().chain(algo.iter().copied()).collect();
+        let (code, stderr) = run_with_little_address_space(&args);
+        assert_eq!(code, Some(5), "{algo:?}: {stderr}");
+        assert!(stderr.lines().any(|l| l == refused), "{algo:?}: {stderr}");
+    }
+}
+
 /// random-32-32-20 with 400 agents (the vendored scenario): too hard for any solver
 /// here to finish in 0.5 s.
 fn hard_instance() -> Instance {
@@ -459,6 +557,19 @@ fn deadline_overshoot() {
         let (median, p99, max) = (percentile(&late, 50.0), percentile(&late, 99.0), late[late.len() - 1]);
         eprintln!("{name:12} {:>8} {:>10.2} {:>10.2} {:>10.2}", late.len(), ms(median), ms(p99), ms(max));
         worst = worst.max(max);
+    }
+    // The whole process on a tree that grows for the whole limit (hundreds of MB at
+    // 30 s): from its start to its exit, freeing and all.
+    let (map, scen) = pocket_corridor("overshoot");
+    eprintln!("whole process, pocket corridor at w = 1: wall time past the limit");
+    eprintln!("{:24} {:>6} {:>8} {:>10}", "solver", "limit", "exit", "late ms");
+    for algo in GROWING_TREE_SOLVERS {
+        for limit in [1.0, 3.0, 10.0, 30.0] {
+            let (code, wall) = process_wall(&map, &scen, algo, limit);
+            let late = wall.saturating_sub(Duration::from_secs_f64(limit));
+            eprintln!("{:24} {limit:>6} {:>8?} {:>10.1}", algo.join(" "), code, late.as_secs_f64() * 1e3);
+            worst = worst.max(late);
+        }
     }
     assert!(worst <= Duration::from_millis(100), "a solver returned {worst:?} after its deadline");
 }

@@ -10,6 +10,7 @@ pub mod generate;
 pub mod grid;
 pub mod instance;
 pub mod movingai;
+pub mod resident;
 pub mod solution;
 pub mod solution_file;
 pub mod solver;

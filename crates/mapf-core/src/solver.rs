@@ -5,6 +5,7 @@
 
 use crate::dist::DistTable;
 use crate::instance::Instance;
+use crate::resident::ResidentWatch;
 use crate::solution::Solution;
 pub use crate::stats::{AutoChoice, ImproveFigures, PbFigures, PhaseTimes, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
@@ -184,6 +185,10 @@ impl Infeasibility {
 pub enum Limit {
     Expansions,
     Memory,
+    /// The system would not start the run's `asked` threads.
+    Threads {
+        asked: usize,
+    },
 }
 
 /// The outcome's kind without its payload, for stats files and tables.
@@ -259,6 +264,12 @@ pub struct Budget {
     /// each thread's scratch space (conflict-avoidance table, low-level search) and its
     /// high-level nodes.
     pub max_memory_bytes: Option<u64>,
+    /// The process's resident memory, read from the system every few milliseconds by
+    /// the cheap check ([`Budget::check_time`]): a cap on it, which catches what the
+    /// estimate above misses, and the time the process needs to exit with it, by which
+    /// the deadline is brought forward. A program that ends when its search does (the
+    /// CLI) sets it; a memory limit given on the command line sets both limits.
+    pub resident: Option<Arc<ResidentWatch>>,
     pub cancel: Option<Arc<AtomicBool>>,
 }
 
@@ -284,12 +295,19 @@ impl Budget {
         self
     }
 
+    /// Watches the process's resident memory ([`ResidentWatch`]), with a cap of `cap`
+    /// bytes if given.
+    pub fn with_resident_watch(mut self, cap: Option<u64>) -> Budget {
+        self.resident = Some(Arc::new(ResidentWatch::new(cap)));
+        self
+    }
+
     pub fn with_cancel(mut self, flag: Arc<AtomicBool>) -> Budget {
         self.cancel = Some(flag);
         self
     }
 
-    /// The cheap part of the check (deadline and cancel flag), for inner loops.
+    /// The cheap part of the check (cancel flag, deadline, resident cap), for inner loops.
     #[inline]
     pub fn check_time(&self) -> Result<(), Stop> {
         if let Some(flag) = &self.cancel
@@ -297,10 +315,16 @@ impl Budget {
         {
             return Err(Stop::Cancelled);
         }
-        if let Some(d) = self.deadline
-            && Instant::now() >= d
-        {
+        if self.deadline.is_none() && self.resident.is_none() {
+            return Ok(());
+        }
+        let now = Instant::now();
+        let reserve = self.resident.as_ref().map_or(Duration::ZERO, |r| r.exit_reserve());
+        if self.deadline.is_some_and(|d| now + reserve >= d) {
             return Err(Stop::Timeout);
+        }
+        if self.resident.as_ref().is_some_and(|r| r.over(now)) {
+            return Err(Stop::Memory);
         }
         Ok(())
     }

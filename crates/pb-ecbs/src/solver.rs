@@ -161,8 +161,7 @@ impl Solver for PbEcbs {
         let shell = Shell { name: self.name(), config: &c.ecbs, threads, handoff: &mut self.handoff };
         shell.solve(instance, budget, |tables, stats| {
             match rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("pb-ecbs-{i}")).build() {
-                // The OS refused the threads: the closest outcome is a resource limit.
-                Err(_) => Outcome::ResourceLimit(Limit::Memory),
+                Err(_) => Outcome::ResourceLimit(Limit::Threads { asked: threads }),
                 Ok(pool) => pool.install(|| run(c, tables, budget, stats, threads)),
             }
         })
