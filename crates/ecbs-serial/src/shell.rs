@@ -69,11 +69,12 @@ impl Tables<'_> {
     }
 }
 
-/// Checks that make a run pointless: returns the outcome to report instead. A memory
-/// budget that the distance tables alone would fill ends the run here, before they are
+/// Checks that make a run pointless: returns the outcome to report instead. An
+/// unreachable goal or a proof of `mapf_core::feasibility` ends the run as infeasible; a
+/// memory budget that the distance tables alone would fill ends it here, before they are
 /// built.
 pub fn precheck(instance: &Instance, w: f64, budget: &Budget) -> Option<Outcome> {
-    if let Some(why) = Infeasibility::unreachable(instance) {
+    if let Some(why) = Infeasibility::unreachable(instance).or_else(|| mapf_core::feasibility::prove(instance)) {
         return Some(Outcome::Infeasible(why));
     }
     debug_assert!(w >= 1.0 && w.is_finite(), "w is checked by the caller");

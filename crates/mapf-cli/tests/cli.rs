@@ -295,6 +295,32 @@ fn infeasible_instance_exits_4_and_writes_an_unsolved_file() {
     mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &s(&out)]).expect(1, &["solved=0"]);
 }
 
+/// Two agents that must swap in a dead-end corridor: proved infeasible before the
+/// search (docs/design.md section 1.4), so every solver exits 4 at once with the reason
+/// on stderr instead of searching until the time limit (exit 3).
+#[test]
+fn a_corridor_swap_exits_4_with_the_reason() {
+    let dir = temp("corridor-swap");
+    let map = write(&dir, "line.map", "type octile\nheight 1\nwidth 8\nmap\n........\n");
+    let scen =
+        write(&dir, "line.scen", "version 1\n0\tline.map\t8\t1\t0\t0\t7\t0\t7\n0\tline.map\t8\t1\t7\t0\t0\t0\t7\n");
+    let reason = "infeasible: agents 0 and 1 must pass each other in the corridor from (0,0) to (7,0)";
+    for algo in ["auto", "ecbs", "dp-ecbs", "pb-ecbs"] {
+        let run = mapf(&["solve", "-m", &map, "-a", &scen, "--algo", algo, "-t", "30"]);
+        run.expect(4, &[]);
+        assert!(run.stderr.contains(reason), "{algo}: {run:#?}");
+    }
+    // A dead-end corridor off a junction with two more cells: with four agents the
+    // deepest one can never leave, so the two behind the opening cannot swap.
+    let map = write(&dir, "dead-end.map", "type octile\nheight 2\nwidth 6\nmap\n......\n@@@@.@\n");
+    let rows = ["0 0 1 0", "1 0 0 0", "5 0 5 0", "4 1 4 1"]
+        .map(|r| format!("0\tdead-end.map\t6\t2\t{}\t1\n", r.replace(' ', "\t")))
+        .concat();
+    let scen = write(&dir, "dead-end.scen", &format!("version 1\n{rows}"));
+    mapf(&["solve", "-m", &map, "-a", &scen, "-t", "30"])
+        .expect(4, &["infeasible: agent 0 can never leave the dead-end corridor from (0,0) to its opening (3,0)"]);
+}
+
 #[test]
 fn expansion_cap_exits_5() {
     let dir = temp("cap");

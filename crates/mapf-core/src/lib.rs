@@ -6,6 +6,7 @@
 //! This crate has no threads, no command-line parsing and no solver.
 
 pub mod dist;
+pub mod feasibility;
 pub mod generate;
 pub mod grid;
 pub mod instance;

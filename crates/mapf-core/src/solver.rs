@@ -142,9 +142,38 @@ pub enum Infeasibility {
     Exhausted,
     /// An exhaustive search of joint states found no plan, after expanding `explored`.
     NoJointPlan { explored: u64 },
+    /// Agents `agents.0 < agents.1` must pass each other on a part of the map with no
+    /// branch and no cycle, whose end cells are `ends` (`(x, y)`): there the agents'
+    /// order never changes ([`crate::feasibility`], class A).
+    Corridor { agents: (usize, usize), ends: ((u32, u32), (u32, u32)) },
+    /// A part of the map that is one cycle of `cells` cells through `at` (`(x, y)`):
+    /// with a free cell, the named three agents must change their order around it;
+    /// when `full`, the two named agents must turn by different amounts
+    /// ([`crate::feasibility`], class B).
+    Ring { agents: Vec<usize>, cells: usize, at: (u32, u32), full: bool },
+    /// A part of the map that is a tree of `cells` cells through `at` with `free` free
+    /// cells (0 or 1), where `agent` cannot end on its goal ([`crate::feasibility`],
+    /// class C).
+    Tree { agent: usize, free: usize, cells: usize, at: (u32, u32) },
+    /// `stuck` can never leave the dead-end corridor from its closed end `ends.0` to its
+    /// open end `ends.1` (`cells` long, `deeper` agents behind `stuck`, `free` free cells
+    /// in its part of the map); its goal lies outside (`other` is `None`), or `other`
+    /// would have to get past it ([`crate::feasibility`], class D).
+    DeadEnd {
+        stuck: usize,
+        other: Option<usize>,
+        ends: ((u32, u32), (u32, u32)),
+        cells: usize,
+        deeper: usize,
+        free: usize,
+    },
+    /// A complete search over the joint configurations of `agents` (one part of the
+    /// map) reached `states` configurations, none with every agent on its goal
+    /// ([`crate::feasibility`], class E).
+    NoJointConfiguration { agents: Vec<usize>, states: u64 },
 }
 
-/// How many agents [`Infeasibility::Unreachable`] names before it says how many more.
+/// How many agents a message names before it says how many more.
 const NAMED_AGENTS: usize = 10;
 
 impl std::fmt::Display for Infeasibility {
@@ -152,21 +181,89 @@ impl std::fmt::Display for Infeasibility {
         match self {
             Infeasibility::Unreachable { agents } => {
                 f.write_str("goal not reachable from start for agent(s) ")?;
-                for (i, a) in agents.iter().take(NAMED_AGENTS).enumerate() {
-                    write!(f, "{}{a}", if i > 0 { ", " } else { "" })?;
-                }
-                if agents.len() > NAMED_AGENTS {
-                    write!(f, " and {} more", agents.len() - NAMED_AGENTS)?;
-                }
-                Ok(())
+                write_agents(f, agents)
             }
             Infeasibility::NoRootPath => f.write_str("an agent has no path at the root"),
             Infeasibility::Exhausted => f.write_str("the search space is exhausted"),
             Infeasibility::NoJointPlan { explored } => {
                 write!(f, "no collision-free joint plan reaches the goals ({explored} joint states explored)")
             }
+            Infeasibility::Corridor { agents: (a, b), ends: (p, q) } => write!(
+                f,
+                "agents {a} and {b} must pass each other in the corridor from {} to {}, which has no branch \
+                 and no cycle, so no agent can pass another there",
+                xy(*p),
+                xy(*q)
+            ),
+            Infeasibility::Ring { agents, cells, at, full: true } => write!(
+                f,
+                "agents {} and {} would have to turn by different amounts around the full ring of {cells} \
+                 cells through {}, whose agents can only turn all together",
+                agents[0],
+                agents[1],
+                xy(*at)
+            ),
+            Infeasibility::Ring { agents, cells, at, full: false } => write!(
+                f,
+                "agents {}, {} and {} must change their order around the ring of {cells} cells through {}, \
+                 where no agent can pass another",
+                agents[0],
+                agents[1],
+                agents[2],
+                xy(*at)
+            ),
+            Infeasibility::Tree { agent, free: 0, cells, at } => write!(
+                f,
+                "agent {agent} cannot move: its part of the map ({cells} cells through {}) is a tree with \
+                 no free cell",
+                xy(*at)
+            ),
+            Infeasibility::Tree { agent, free, cells, at } => write!(
+                f,
+                "agent {agent} cannot end on its goal: its part of the map ({cells} cells through {}) is a \
+                 tree with {free} free cell, whose place decides where every agent stands",
+                xy(*at)
+            ),
+            Infeasibility::DeadEnd { stuck, other, ends: (p, q), cells, deeper, free } => {
+                write!(
+                    f,
+                    "agent {stuck} can never leave the dead-end corridor from {} to its opening {} ({cells} \
+                     cells, {deeper} agents behind it, {free} free cells in its part of the map), ",
+                    xy(*p),
+                    xy(*q)
+                )?;
+                match other {
+                    None => f.write_str("but its goal lies outside it"),
+                    Some(o) => write!(f, "so agent {o} cannot get past it as their goals require"),
+                }
+            }
+            Infeasibility::NoJointConfiguration { agents, states } => {
+                write!(
+                    f,
+                    "no joint configuration reachable from the starts has every agent on its goal (complete \
+                     search over {states} states of agent(s) "
+                )?;
+                write_agents(f, agents)?;
+                f.write_str(")")
+            }
         }
     }
+}
+
+/// `(x,y)`, as the other messages name cells.
+fn xy((x, y): (u32, u32)) -> String {
+    format!("({x},{y})")
+}
+
+/// `agents` separated by commas, at most [`NAMED_AGENTS`] of them and then how many more.
+fn write_agents(f: &mut std::fmt::Formatter<'_>, agents: &[usize]) -> std::fmt::Result {
+    for (i, a) in agents.iter().take(NAMED_AGENTS).enumerate() {
+        write!(f, "{}{a}", if i > 0 { ", " } else { "" })?;
+    }
+    if agents.len() > NAMED_AGENTS {
+        write!(f, " and {} more", agents.len() - NAMED_AGENTS)?;
+    }
+    Ok(())
 }
 
 impl Infeasibility {
