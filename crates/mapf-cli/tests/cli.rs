@@ -295,15 +295,24 @@ fn infeasible_instance_exits_4_and_writes_an_unsolved_file() {
     mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &s(&out)]).expect(1, &["solved=0"]);
 }
 
+/// Writes `NAME.map` from `rows` and `NAME.scen` with one agent a line, `[start x, start
+/// y, goal x, goal y]`, into `dir`; returns their paths.
+fn write_instance(dir: &Path, name: &str, rows: &[&str], agents: &[[u32; 4]]) -> (String, String) {
+    let (w, h) = (rows[0].len(), rows.len());
+    let map_text = format!("type octile\nheight {h}\nwidth {w}\nmap\n{}\n", rows.join("\n"));
+    let lines: String =
+        agents.iter().map(|[sx, sy, gx, gy]| format!("0\t{name}.map\t{w}\t{h}\t{sx}\t{sy}\t{gx}\t{gy}\t1\n")).collect();
+    let map = write(dir, &format!("{name}.map"), &map_text);
+    (map, write(dir, &format!("{name}.scen"), &format!("version 1\n{lines}")))
+}
+
 /// Two agents that must swap in a dead-end corridor: proved infeasible before the
 /// search (docs/design.md section 1.4), so every solver exits 4 at once with the reason
 /// on stderr instead of searching until the time limit (exit 3).
 #[test]
 fn a_corridor_swap_exits_4_with_the_reason() {
     let dir = temp("corridor-swap");
-    let map = write(&dir, "line.map", "type octile\nheight 1\nwidth 8\nmap\n........\n");
-    let scen =
-        write(&dir, "line.scen", "version 1\n0\tline.map\t8\t1\t0\t0\t7\t0\t7\n0\tline.map\t8\t1\t7\t0\t0\t0\t7\n");
+    let (map, scen) = write_instance(&dir, "line", &["........"], &[[0, 0, 7, 0], [7, 0, 0, 0]]);
     let reason = "infeasible: agents 0 and 1 must pass each other in the corridor from (0,0) to (7,0)";
     for algo in ["auto", "ecbs", "dp-ecbs", "pb-ecbs"] {
         let run = mapf(&["solve", "-m", &map, "-a", &scen, "--algo", algo, "-t", "30"]);
@@ -312,13 +321,30 @@ fn a_corridor_swap_exits_4_with_the_reason() {
     }
     // A dead-end corridor off a junction with two more cells: with four agents the
     // deepest one can never leave, so the two behind the opening cannot swap.
-    let map = write(&dir, "dead-end.map", "type octile\nheight 2\nwidth 6\nmap\n......\n@@@@.@\n");
-    let rows = ["0 0 1 0", "1 0 0 0", "5 0 5 0", "4 1 4 1"]
-        .map(|r| format!("0\tdead-end.map\t6\t2\t{}\t1\n", r.replace(' ', "\t")))
-        .concat();
-    let scen = write(&dir, "dead-end.scen", &format!("version 1\n{rows}"));
+    let agents = [[0, 0, 1, 0], [1, 0, 0, 0], [5, 0, 5, 0], [4, 1, 4, 1]];
+    let (map, scen) = write_instance(&dir, "dead-end", &["......", "@@@@.@"], &agents);
     mapf(&["solve", "-m", &map, "-a", &scen, "-t", "30"])
         .expect(4, &["infeasible: agent 0 can never leave the dead-end corridor from (0,0) to its opening (3,0)"]);
+}
+
+/// The other proofs before the search (docs/design.md section 1.4): a ring whose order
+/// the goals change, a tree with one free cell, and a complete search of a small part
+/// (a pocket too small for three agents to pass in); each exits 4 naming the agents.
+#[test]
+fn proofs_before_the_search_exit_4_naming_the_agents() {
+    let dir = temp("proofs");
+    let solve = |name: &str, rows: &[&str], agents: &[[u32; 4]], reason: &str| {
+        let (map, scen) = write_instance(&dir, name, rows, agents);
+        mapf(&["solve", "-m", &map, "-a", &scen, "-t", "30"]).expect(4, &[reason]);
+    };
+    let ring = "infeasible: agents 0, 1 and 2 must change their order around the ring of 8 cells through (0,0)";
+    solve("ring", &["...", ".@.", "..."], &[[0, 0, 2, 0], [2, 0, 0, 0], [2, 2, 2, 2]], ring);
+    let tree = "infeasible: agent 0 cannot end on its goal: its part of the map (5 cells through (0,0)) is a tree \
+                with 1 free cell";
+    solve("tree", &["...", "@.@", "@.@"], &[[0, 0, 2, 0], [2, 0, 0, 0], [1, 0, 1, 0], [1, 1, 1, 1]], tree);
+    let pocket = "infeasible: no joint configuration reachable from the starts has every agent on its goal \
+                  (complete search over 20 states of agent(s) 0, 1, 2)";
+    solve("pocket", &["@....", ".@.@@"], &[[2, 1, 3, 0], [3, 0, 2, 1], [1, 0, 2, 0]], pocket);
 }
 
 #[test]

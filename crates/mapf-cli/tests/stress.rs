@@ -11,7 +11,8 @@
 //!   `SOC <= w * LB`, and on instances the exact solver takes (at most 3 agents and 25
 //!   cells) against `LB <= OPT` and `SOC <= w * OPT`. A run may end `Solved`,
 //!   `ResourceLimit(Expansions)` or `Infeasible` for an instance that is (the designed
-//!   ones, caught by the precheck, or one the exact solver proves infeasible); anything
+//!   ones, caught by the precheck, one the precheck proves infeasible, or one the exact
+//!   solver proves infeasible); anything
 //!   else fails, and so does a run that outlives its 60 s safety deadline.
 //! - `memory_budget_ends_the_search` (always on): a small memory budget on a dense
 //!   instance ends every solver with `ResourceLimit(Memory)`, the nodes held at most one
@@ -134,7 +135,8 @@ struct Counts {
     runs: u64,
     solved: u64,
     capped: u64,
-    /// Infeasible by the precheck (a goal outside its start's component).
+    /// Infeasible by the precheck (a goal outside its start's component, or a proof of
+    /// `mapf_core::feasibility`).
     infeasible: u64,
     /// Infeasible because the search ran out of nodes (only accepted when the exact
     /// solver agrees).
@@ -212,6 +214,10 @@ fn judge(
         Outcome::Infeasible(why) if case.infeasible && why.to_string().contains("not reachable") => {
             counts.infeasible += 1
         }
+        // The precheck's proof (its classes are checked against exact answers in
+        // crates/ecbs-serial/tests/feasibility.rs), also on instances too large for the
+        // exact solver.
+        Outcome::Infeasible(why) if mapf_core::feasibility::prove(inst).as_ref() == Some(why) => counts.infeasible += 1,
         Outcome::Infeasible(why) => {
             counts.exhausted += 1;
             if opt != Some(None) {
