@@ -1,7 +1,7 @@
 //! The MAPF vocabulary (docs/design.md section 1): grid, MovingAI files, instances and their
 //! generators, a goal's BFS distance table, paths and solutions, the independent
-//! validator, solution files, and the `Solver` trait with its `Budget`, `Outcome`,
-//! `Stats` and `Handoff`.
+//! validator, proofs of infeasibility (`feasibility`), solution files, and the `Solver`
+//! trait with its `Budget`, `Outcome`, `Stats` and `Handoff`.
 //!
 //! This crate has no threads, no command-line parsing and no solver.
 

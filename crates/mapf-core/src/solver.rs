@@ -227,10 +227,13 @@ impl std::fmt::Display for Infeasibility {
             Infeasibility::DeadEnd { stuck, other, ends: (p, q), cells, deeper, free } => {
                 write!(
                     f,
-                    "agent {stuck} can never leave the dead-end corridor from {} to its opening {} ({cells} \
-                     cells, {deeper} agents behind it, {free} free cells in its part of the map), ",
+                    "agent {stuck} can never leave the dead-end corridor from {} to its opening {} ({}, {} \
+                     behind it, {} in its part of the map), ",
                     xy(*p),
-                    xy(*q)
+                    xy(*q),
+                    many(*cells, "cell"),
+                    crate::agents(*deeper),
+                    many(*free, "free cell"),
                 )?;
                 match other {
                     None => f.write_str("but its goal lies outside it"),
@@ -241,13 +244,19 @@ impl std::fmt::Display for Infeasibility {
                 write!(
                     f,
                     "no joint configuration reachable from the starts has every agent on its goal (complete \
-                     search over {states} states of agent(s) "
+                     search over {} of agent(s) ",
+                    many(*states as usize, "state")
                 )?;
                 write_agents(f, agents)?;
                 f.write_str(")")
             }
         }
     }
+}
+
+/// `1 cell`, `2 cells`.
+fn many(n: usize, word: &str) -> String {
+    if n == 1 { format!("1 {word}") } else { format!("{n} {word}s") }
 }
 
 /// `(x,y)`, as the other messages name cells.

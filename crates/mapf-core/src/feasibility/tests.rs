@@ -179,7 +179,7 @@ fn e_the_joint_search_proves_small_parts_and_skips_large_ones() {
     let why = check("..", &[((0, 0), (1, 0)), ((1, 0), (0, 0))], Proofs { joint_states: 10, ..Proofs::NONE });
     assert_eq!(why, Some(Infeasibility::NoJointConfiguration { agents: vec![0, 1], states: 1 }));
     let text = why.unwrap().to_string();
-    assert!(text.contains("complete search over 1 states of agent(s) 0, 1"), "{text}");
+    assert!(text.contains("complete search over 1 state of agent(s) 0, 1"), "{text}");
     // The side pocket lets them pass.
     let pocket = ".....\n@@.@@";
     assert_eq!(check(pocket, &[((0, 0), (4, 0)), ((4, 0), (0, 0))], Proofs::ALL), None);
