@@ -39,9 +39,10 @@
 //!   `r >= m - e` with `e` free cells in the part; the deepest `m - e` agents never
 //!   leave, so no agent can get past them (sufficient condition, any part).
 //! - E, `joint_states`: a breadth-first search over the part's configurations with the
-//!   moves above, run only when every arrangement of its agents on its cells fits the
-//!   budget (so it always finishes, in a few ms); exhausting it without meeting the goals
-//!   is a proof (exact on those parts).
+//!   moves above, run only when every arrangement of its agents on its cells fits what
+//!   is left of the instance's budget (so it always finishes, and all the searches of an
+//!   instance see at most [`JOINT_STATES`] configurations: a few ms); exhausting it
+//!   without meeting the goals is a proof (exact on those parts).
 
 mod joint;
 
@@ -49,8 +50,9 @@ use crate::grid::{Cell, Grid};
 use crate::instance::Instance;
 use crate::solver::Infeasibility;
 
-/// The joint search's budget: a part is searched only when `cells!/(cells - agents)!`,
-/// every arrangement of its agents on its cells, is at most this.
+/// The joint search's budget for one instance: a part is searched only when
+/// `cells!/(cells - agents)!`, every arrangement of its agents on its cells, is at most
+/// what is left of it, and the configurations the search sees are taken off it.
 pub const JOINT_STATES: u64 = 100_000;
 
 /// Which classes of proof [`prove_with`] tries (module documentation).
@@ -65,7 +67,7 @@ pub struct Proofs {
     pub tree: bool,
     /// D: agents that can never leave a dead-end corridor.
     pub dead_end: bool,
-    /// E: the joint search's budget in states (0: off).
+    /// E: the joint search's budget in configurations, for the whole instance (0: off).
     pub joint_states: u64,
 }
 
@@ -85,7 +87,9 @@ pub fn prove(instance: &Instance) -> Option<Infeasibility> {
 }
 
 /// [`prove`] with only the classes `proofs` switches on. Costs `O(cells + agents)` plus
-/// the joint searches, each at most `proofs.joint_states` configurations.
+/// the joint searches, which see at most `proofs.joint_states` configurations in all
+/// (the parts searched first use it up; a part whose arrangements exceed what is left
+/// is skipped at once).
 pub fn prove_with(instance: &Instance, proofs: Proofs) -> Option<Infeasibility> {
     let grid = &*instance.grid;
     let (label, count) = grid.components();
@@ -106,9 +110,10 @@ pub fn prove_with(instance: &Instance, proofs: Proofs) -> Option<Infeasibility> 
             cells.push(Cell(c as u32));
         }
     }
+    let mut joint_budget = proofs.joint_states;
     (0..count as usize).filter(|&p| agents_of[p].len() >= 2).find_map(|p| {
         let part = Part::new(instance, &cells_of[p], &agents_of[p], &local);
-        part.prove(proofs)
+        part.prove(proofs, &mut joint_budget)
     })
 }
 
@@ -134,7 +139,9 @@ impl<'a> Part<'a> {
         Part { instance, grid, cells, agents, local, edges: sum / 2, max_degree }
     }
 
-    fn prove(&self, proofs: Proofs) -> Option<Infeasibility> {
+    /// The first proof of the classes `proofs` names; the joint search only within
+    /// what is left of the instance's `joint_budget`.
+    fn prove(&self, proofs: Proofs, joint_budget: &mut u64) -> Option<Infeasibility> {
         let n = self.cells.len();
         let acyclic = self.edges + 1 == n;
         let free = n - self.agents.len();
@@ -151,9 +158,9 @@ impl<'a> Part<'a> {
         if proofs.dead_end && self.max_degree >= 3 {
             why = why.or_else(|| self.dead_ends(free));
         }
-        if proofs.joint_states > 0 && why.is_none() {
+        if *joint_budget > 0 && why.is_none() {
             let scope = joint::Scope { cells: self.cells, local: self.local, agents: self.agents, cyclic: !acyclic };
-            why = joint::search(self.instance, scope, proofs.joint_states);
+            why = joint::search(self.instance, scope, joint_budget);
         }
         why
     }

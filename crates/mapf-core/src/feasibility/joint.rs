@@ -23,12 +23,15 @@ pub(super) struct Scope<'a> {
     pub cyclic: bool,
 }
 
-/// Searches `scope` if its `cells!/(cells - agents)!` arrangements are at most `budget`.
-pub(super) fn search(instance: &Instance, scope: Scope<'_>, budget: u64) -> Option<Infeasibility> {
+/// Searches `scope` if its `cells!/(cells - agents)!` arrangements are at most
+/// `*budget`, which then loses the configurations the search saw (the budget is the
+/// instance's, shared by its parts).
+pub(super) fn search(instance: &Instance, scope: Scope<'_>, budget: &mut u64) -> Option<Infeasibility> {
+    let cap = *budget;
     let Scope { cells, local, agents, cyclic } = scope;
     let grid: &Grid = &instance.grid;
     let (n, k) = (cells.len() as u64, agents.len() as u64);
-    let arrangements = (n - k + 1..=n).try_fold(1u64, |acc, f| acc.checked_mul(f).filter(|&p| p <= budget));
+    let arrangements = (n - k + 1..=n).try_fold(1u64, |acc, f| acc.checked_mul(f).filter(|&p| p <= cap));
     let bits = u64::BITS - (n - 1).leading_zeros();
     if arrangements.is_none() || u64::from(bits) * k > 64 {
         return None;
@@ -47,21 +50,21 @@ pub(super) fn search(instance: &Instance, scope: Scope<'_>, budget: u64) -> Opti
     let mut joint = Joint { adj, bits, cyclic, occupant: vec![NONE; cells.len()] };
     let start: Vec<u32> = agents.iter().map(|&a| li(instance.starts[a])).collect();
     let goal = joint.encode(&agents.iter().map(|&a| li(instance.goals[a])).collect::<Vec<_>>());
-    let mut frontier = Frontier { seen: HashSet::from([joint.encode(&start)]), queue: Vec::new(), goal, budget };
+    let mut frontier = Frontier { seen: HashSet::from([joint.encode(&start)]), queue: Vec::new(), goal, budget: cap };
     if frontier.seen.contains(&goal) {
         return None;
     }
     frontier.queue.push(joint.encode(&start));
     let mut head = 0;
     let mut pos = start;
-    while head < frontier.queue.len() {
+    let mut done = true;
+    while done && head < frontier.queue.len() {
         joint.decode(frontier.queue[head], &mut pos);
         head += 1;
-        if !joint.expand(&mut pos, &mut frontier) {
-            return None;
-        }
+        done = joint.expand(&mut pos, &mut frontier);
     }
-    Some(Infeasibility::NoJointConfiguration { agents: agents.to_vec(), states: frontier.seen.len() as u64 })
+    *budget = cap.saturating_sub(frontier.seen.len() as u64);
+    done.then_some(Infeasibility::NoJointConfiguration { agents: agents.to_vec(), states: frontier.seen.len() as u64 })
 }
 
 /// The configurations seen and those still to expand.

@@ -196,6 +196,16 @@ fn e_the_joint_search_proves_small_parts_and_skips_large_ones() {
 }
 
 #[test]
+fn e_the_parts_share_one_budget() {
+    // The left part reaches its goals after 2 configurations; the right part's swap
+    // needs all of its 6 arrangements' room: 7 leave it 5, too few, and 8 enough.
+    let inst = instance("...@...", &[((0, 0), (1, 0)), ((1, 0), (2, 0)), ((4, 0), (6, 0)), ((6, 0), (4, 0))]);
+    assert_eq!(prove_with(&inst, Proofs { joint_states: 7, ..Proofs::NONE }), None);
+    let why = prove_with(&inst, Proofs { joint_states: 8, ..Proofs::NONE });
+    assert_eq!(why, Some(Infeasibility::NoJointConfiguration { agents: vec![2, 3], states: 3 }));
+}
+
+#[test]
 fn unreachable_goals_are_left_to_the_reachability_check() {
     let inst = instance("..@..", &[((0, 0), (4, 0)), ((1, 0), (0, 0))]);
     assert!(Infeasibility::unreachable(&inst).is_some());
