@@ -246,21 +246,28 @@ fn a_swap_through_a_side_pocket_is_not_claimed_and_solves() {
     check_solved(&pocket, 2.0, &r).unwrap();
 }
 
-/// Times `precheck` on `inst` (median of 21 runs, after one to warm up), which must
-/// claim nothing, and prints it.
+/// Times `precheck` on `inst`, and `feasibility::prove` inside it (medians of 21 runs,
+/// after one to warm up); neither may claim anything. Prints them.
 fn report_precheck_cost(inst: &Instance) {
     assert!(precheck(inst, 2.0, &Budget::unlimited()).is_none(), "the precheck claims {}", inst.name);
-    let mut ms: Vec<f64> = (0..21)
-        .map(|_| {
-            let t = Instant::now();
-            let outcome = precheck(inst, 2.0, &Budget::unlimited());
-            let elapsed = t.elapsed().as_secs_f64() * 1e3;
-            assert!(outcome.is_none());
-            elapsed
-        })
-        .collect();
-    ms.sort_by(f64::total_cmp);
-    println!("{}: precheck median {:.2} ms (min {:.2}, max {:.2})", inst.name, ms[10], ms[0], ms[20]);
+    let median_ms = |run: &dyn Fn() -> bool| {
+        let mut ms: Vec<f64> = (0..21)
+            .map(|_| {
+                let t = Instant::now();
+                assert!(run(), "a claim on {}", inst.name);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        (ms[10], ms[0], ms[20])
+    };
+    let (whole, whole_min, whole_max) = median_ms(&|| precheck(inst, 2.0, &Budget::unlimited()).is_none());
+    let (proofs, proofs_min, proofs_max) = median_ms(&|| mapf_core::feasibility::prove(inst).is_none());
+    println!(
+        "{}: precheck median {whole:.2} ms (min {whole_min:.2}, max {whole_max:.2}), of which \
+         feasibility::prove {proofs:.2} ms (min {proofs_min:.2}, max {proofs_max:.2})",
+        inst.name
+    );
 }
 
 #[test]
