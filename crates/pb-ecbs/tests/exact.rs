@@ -14,7 +14,8 @@ use test_support::reference::ExactSolver;
 use test_support::tiny::{Case, cases};
 
 /// High-level expansion cap of every PB-ECBS run on a solvable instance, and the
-/// smaller one on an infeasible instance (ECBS cannot prove it, so it runs to the cap).
+/// smaller one on an infeasible instance (the precheck proves these infeasible before
+/// the search; the cap bounds a run that it would not).
 const CAP: u64 = 5_000;
 const SMALL_CAP: u64 = 500;
 const CASES: u32 = 500;
@@ -105,7 +106,9 @@ fn tiny_instances_against_the_exact_solver() {
     runner.run(&cases(1..=5, 0.8, 1..=3, false), |case| check_case(&case, &mut tally.borrow_mut())).unwrap();
     let t = tally.into_inner();
     eprintln!("{t:?}");
-    assert!(t.phase_runs > CASES as u64, "the bypass phase should run often: {t:?}");
+    // Infeasible instances are proved before the search now (docs/design.md 1.4) and so
+    // never reach the phase: only the solvable ones count here.
+    assert!(t.phase_runs > CASES as u64 / 2, "the bypass phase should run often: {t:?}");
     assert!(t.adopted > 0, "the bypass phase should adopt paths: {t:?}");
     let share = t.solvable_w2_capped as f64 / t.solvable_w2_runs.max(1) as f64;
     assert!(share <= MAX_CAPPED_SHARE, "too many w = 2 runs hit the cap: {t:?}");
