@@ -1,7 +1,9 @@
 //! Runs one instance in a child process (`xtask bench-one`, or an external solver) under
 //! a hard kill limit and a memory limit, and turns whatever happened, a report, a crash,
 //! a kill or an out-of-memory death, into a [`ChildOutcome`]; nothing here ever aborts a
-//! whole sweep. [`Environment`] is what every record says about the machine and the tree.
+//! whole sweep. A child stopped by a signal from outside (a scheduler's SIGTERM, Ctrl-C)
+//! is [`ChildOutcome::Interrupted`]: no result, to run again. [`Environment`] is what
+//! every record says about the machine and the tree.
 
 use crate::bench_one::{ChildReport, parse_report, read_peak_rss_kb};
 use std::io::Read;
@@ -24,6 +26,8 @@ pub enum ChildOutcome {
     Died { how: String, message: String, peak_rss_kb: Option<u64> },
     /// The child's resident memory passed the limit and it was killed.
     OutOfMemory { after_s: f64, peak_rss_kb: u64 },
+    /// A signal from outside the sweep stopped the child ([`interrupted`]).
+    Interrupted { how: String },
 }
 
 /// What a child that printed no report left behind, for callers that read its output
@@ -42,8 +46,18 @@ pub struct Finished {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Supervised {
     Exited(Finished),
-    Killed { after_s: f64, peak_rss_kb: Option<u64> },
-    OutOfMemory { after_s: f64, peak_rss_kb: u64 },
+    Killed {
+        after_s: f64,
+        peak_rss_kb: Option<u64>,
+    },
+    OutOfMemory {
+        after_s: f64,
+        peak_rss_kb: u64,
+    },
+    /// A signal from outside the sweep stopped the child ([`interrupted`]).
+    Interrupted {
+        how: String,
+    },
     NotStarted(String),
 }
 
@@ -86,6 +100,9 @@ pub fn supervise(exe: &Path, args: &[String], kill_after: Duration, memory_limit
     let wall_s = started.elapsed().as_secs_f64();
     let stdout = out.join().unwrap_or_default();
     let stderr = err.join().unwrap_or_default();
+    if status.is_some_and(interrupted) {
+        return Supervised::Interrupted { how: describe_exit(status) };
+    }
     Supervised::Exited(Finished { status, stdout, stderr, wall_s, peak_rss_kb: last_rss })
 }
 
@@ -104,6 +121,7 @@ pub fn run_child(exe: &Path, args: &[String], kill_after: Duration, memory_limit
         Supervised::NotStarted(message) => ChildOutcome::Died { how: "not started".into(), message, peak_rss_kb: None },
         Supervised::Killed { after_s, peak_rss_kb } => ChildOutcome::Killed { after_s, peak_rss_kb },
         Supervised::OutOfMemory { after_s, peak_rss_kb } => ChildOutcome::OutOfMemory { after_s, peak_rss_kb },
+        Supervised::Interrupted { how } => ChildOutcome::Interrupted { how },
         Supervised::Exited(f) => match parse_report(&f.stdout) {
             Ok(report) => ChildOutcome::Report(Box::new(report)),
             Err(_) => ChildOutcome::Died {
@@ -113,6 +131,24 @@ pub fn run_child(exe: &Path, args: &[String], kill_after: Duration, memory_limit
             },
         },
     }
+}
+
+/// Whether a child ended because of a SIGHUP, SIGINT or SIGTERM, which the sweep never
+/// sends (it kills with SIGKILL): a scheduler stopping the job (Slurm at the time limit
+/// or on `scancel`, Kubernetes evicting a pod) or Ctrl-C. Dying of the signal and the
+/// shells' and `mapf solve`'s exit status 128 + the signal both count. Such a run ended
+/// for a reason that is no property of the solver, so it gets no record and runs again
+/// on resume. A SIGKILL is not among them: the kernel's out-of-memory killer sends it.
+pub fn interrupted(status: ExitStatus) -> bool {
+    const STOP: [i32; 3] = [1, 2, 15];
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        if status.signal().is_some_and(|s| STOP.contains(&s)) {
+            return true;
+        }
+    }
+    status.code().is_some_and(|c| STOP.iter().any(|s| c == 128 + s))
 }
 
 /// `exit code 101` or `signal 9 (SIGKILL: out of memory?)`.
@@ -128,6 +164,9 @@ pub fn describe_exit(status: Option<ExitStatus>) -> String {
             let name = match sig {
                 9 => " (SIGKILL: out of memory?)",
                 6 => " (SIGABRT)",
+                15 => " (SIGTERM)",
+                2 => " (SIGINT)",
+                1 => " (SIGHUP)",
                 11 => " (SIGSEGV)",
                 _ => "",
             };
@@ -203,6 +242,18 @@ mod tests {
         }
         match run_child(sh, &args("kill -9 $$"), Duration::from_secs(10), None) {
             ChildOutcome::Died { how, .. } => assert!(how.starts_with("signal 9"), "{how}"),
+            other => panic!("{other:?}"),
+        }
+        // a signal from outside is an interruption, whether the child dies of it or exits
+        // 128 + its number as `mapf solve` does
+        for script in ["kill -TERM $$", "kill -INT $$", "kill -HUP $$", "exit 143", "exit 130"] {
+            match run_child(sh, &args(script), Duration::from_secs(10), None) {
+                ChildOutcome::Interrupted { .. } => {}
+                other => panic!("{script}: {other:?}"),
+            }
+        }
+        match run_child(sh, &args("exit 142"), Duration::from_secs(10), None) {
+            ChildOutcome::Died { how, .. } => assert_eq!(how, "exit code 142"),
             other => panic!("{other:?}"),
         }
         match run_child(sh, &args("exec sleep 5"), Duration::from_millis(200), None) {

@@ -5,8 +5,9 @@
 use crate::sweep::spec::Run;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::io::BufRead;
-use std::path::Path;
+use std::fs::File;
+use std::io::{BufRead, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
 
 /// How a run ended. The first four are the solver's own verdicts; the rest are what
 /// the sweep saw from outside (a kill, a crash, a plan that failed validation).
@@ -214,4 +215,56 @@ pub fn read_records(path: &Path) -> anyhow::Result<Vec<Record>> {
         }
     }
     Ok(out)
+}
+
+/// A results file open for appending, one whole line per record. A kill at any moment
+/// (Slurm's SIGKILL after the grace, a node going down) leaves every record appended
+/// before it whole: each line is one `write` of the record and its newline, synced to
+/// the disk before the next run starts, and a line cut short by a kill during that
+/// write is mended when the file is opened again ([`Appender::open`]).
+pub struct Appender {
+    file: File,
+    path: PathBuf,
+}
+
+impl Appender {
+    /// Opens `path` for appending (creating it), first mending its end: a last line
+    /// without its newline is completed when it is a whole record, and cut off when it
+    /// is a fragment, so that the next record starts a line of its own.
+    pub fn open(path: &Path) -> anyhow::Result<Appender> {
+        use anyhow::Context;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .read(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("cannot open {} for appending", path.display()))?;
+        let mut text = Vec::new();
+        file.seek(SeekFrom::Start(0))
+            .and_then(|_| file.read_to_end(&mut text))
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        if text.last().is_some_and(|&b| b != b'\n') {
+            let start = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            let mended = if serde_json::from_slice::<Record>(&text[start..]).is_ok() {
+                file.write_all(b"\n")
+            } else {
+                file.set_len(start as u64)
+            };
+            mended
+                .and_then(|()| file.sync_data())
+                .with_context(|| format!("cannot mend the end of {}", path.display()))?;
+        }
+        Ok(Appender { file, path: path.to_path_buf() })
+    }
+
+    /// Appends `record` as one line and syncs it to the disk.
+    pub fn append(&mut self, record: &Record) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let mut line = serde_json::to_string(record)?;
+        line.push('\n');
+        self.file
+            .write_all(line.as_bytes())
+            .and_then(|()| self.file.sync_data())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
 }

@@ -1,17 +1,18 @@
 //! `sweep run`: every task of a shard, each in a child process under a hard time limit
 //! and a memory limit, appended as one [`Record`] line as soon as it ends. A task already
 //! recorded (same id, same parameters, same time limit) is skipped, so a rerun resumes.
+//! A run that a signal from outside stops (a scheduler ending the job) is not recorded:
+//! the sweep stops there, and the next run of the same command does it again.
 
 use crate::bench_one::{Validation, spec_args};
 use crate::child::{self, ChildOutcome, Environment, Supervised, describe_exit, tail};
-use crate::sweep::record::{Record, RunStatus, latest_per_task, read_records};
+use crate::sweep::record::{Appender, Record, RunStatus, latest_per_task, read_records};
 use crate::sweep::spec::{Experiment, InstanceRef, InstanceSource, Run, Shard, SolverEntry, Task};
 use anyhow::{Context, Result, bail};
 use mapf_core::{Instance, Status, movingai, solution_file, validate};
 use mapf_solvers::SolverSpec;
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
@@ -96,18 +97,24 @@ pub fn run(experiment: &Experiment, tasks: &[Task], shard: Shard, ctx: &RunConte
         return Ok(summary);
     }
     check_files(&todo, ctx.bench_dir.as_deref())?;
-    let path = ctx.out_dir.join(shard.file_name());
-    let mut file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&path)
-        .with_context(|| format!("cannot open {} for appending", path.display()))?;
+    let mut file = Appender::open(&ctx.out_dir.join(shard.file_name()))?;
     let mut progress = Progress::new(todo.len() as u64, summary.skipped);
     for task in todo {
         let spec = &experiment.solvers[task.solver];
         progress.start(&task.id);
-        let record = run_task(experiment, task, spec, ctx);
-        append(&mut file, &record, &path)?;
+        let record = match run_task(experiment, task, spec, ctx) {
+            Ok(record) => record,
+            Err(Interrupted(how)) => {
+                progress.done();
+                bail!(
+                    "{}: stopped from outside ({how}), not recorded; {} runs recorded before it; \
+                     the same command resumes",
+                    task.id,
+                    summary.ran
+                );
+            }
+        };
+        file.append(&record)?;
         summary.ran += 1;
         if record.status.is_failure() {
             summary.failures.push((record.task.clone(), record.problem.clone().unwrap_or_default()));
@@ -116,11 +123,6 @@ pub fn run(experiment: &Experiment, tasks: &[Task], shard: Shard, ctx: &RunConte
     }
     progress.done();
     Ok(summary)
-}
-
-fn append(file: &mut File, record: &Record, path: &Path) -> Result<()> {
-    let line = serde_json::to_string(record)?;
-    writeln!(file, "{line}").and_then(|()| file.flush()).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Every benchmark file the tasks read must exist, before hours of running start.
@@ -200,7 +202,7 @@ impl Progress {
 }
 
 /// The record of a run that produced nothing to read.
-fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverEntry, machine: &Environment) -> Record {
+pub(crate) fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverEntry, machine: &Environment) -> Record {
     let i = &task.instance;
     Record {
         task: task.id.clone(),
@@ -239,14 +241,36 @@ fn now() -> u64 {
     SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs())
 }
 
-/// Runs one task and turns whatever happened into its record.
-pub fn run_task(experiment: &Experiment, task: &Task, entry: &SolverEntry, ctx: &RunContext) -> Record {
+/// A run that a signal from outside the sweep stopped ([`child::interrupted`]): how its
+/// process ended.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted: {}", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// Runs one task and turns whatever happened into its record, unless a signal from
+/// outside stopped it.
+pub fn run_task(
+    experiment: &Experiment,
+    task: &Task,
+    entry: &SolverEntry,
+    ctx: &RunContext,
+) -> Result<Record, Interrupted> {
     let mut r = empty_record(experiment, task, entry, &ctx.machine);
     let kill_after = Duration::from_secs_f64(experiment.time_limit_s + experiment.kill_grace_s);
     let memory_kb = Some(experiment.memory_limit_mb * 1024);
     match &entry.run {
         Run::External { .. } => {
             if let Err(e) = external(&mut r, experiment, task, &entry.run, ctx, kill_after, memory_kb) {
+                if let Some(stop) = e.downcast_ref::<Interrupted>() {
+                    return Err(Interrupted(stop.0.clone()));
+                }
                 r.status = RunStatus::Crashed;
                 r.problem = Some(format!("{e:#}"));
             }
@@ -256,11 +280,11 @@ pub fn run_task(experiment: &Experiment, task: &Task, entry: &SolverEntry, ctx: 
             let args = child_args(&task.instance, ctx.bench_dir.as_deref(), spec, experiment.time_limit_s);
             let outcome = child::run_child(&ctx.exe, &args, kill_after, memory_kb);
             r.wall_s = started.elapsed().as_secs_f64();
-            ours(&mut r, outcome);
+            ours(&mut r, outcome)?;
         }
     }
     r.unix_time = now();
-    r
+    Ok(r)
 }
 
 /// The `xtask bench-one` command line of a task.
@@ -278,7 +302,7 @@ pub fn child_args(
 }
 
 /// Fills `r` from what one of our solvers' children did.
-fn ours(r: &mut Record, outcome: ChildOutcome) {
+fn ours(r: &mut Record, outcome: ChildOutcome) -> Result<(), Interrupted> {
     match outcome {
         ChildOutcome::Report(report) => {
             let s = &report.stats;
@@ -327,7 +351,9 @@ fn ours(r: &mut Record, outcome: ChildOutcome) {
             r.problem = Some(format!("{how}: {message}"));
             r.peak_rss_kb = peak_rss_kb;
         }
+        ChildOutcome::Interrupted { how } => return Err(Interrupted(how)),
     }
+    Ok(())
 }
 
 /// Loads or generates a task's instance in this process (for external solvers, whose
@@ -406,6 +432,7 @@ fn external(
     let (exe, args) = words.split_first().context("the command is empty")?;
     let finished = match child::supervise(Path::new(exe), args, kill_after, memory_kb) {
         Supervised::NotStarted(message) => bail!(message),
+        Supervised::Interrupted { how } => return Err(Interrupted(how).into()),
         Supervised::Killed { after_s, peak_rss_kb } => {
             r.status = RunStatus::Killed;
             r.problem = Some(format!("killed after {after_s:.1} s (hard limit)"));
@@ -520,6 +547,71 @@ threads = 2
         // every run recorded: nothing to do
         let all: Vec<Record> = tasks.iter().map(|t| record_of(&e, t, 1)).collect();
         assert!(pending(&e, &tasks, Shard::ALL, &all).is_empty());
+    }
+
+    /// The experiment, its tasks and an empty folder of the test's own.
+    fn fixture(name: &str) -> (Experiment, Vec<Task>, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("xtask-sweep-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = experiment();
+        let tasks = e.tasks();
+        (e, tasks, dir)
+    }
+
+    #[test]
+    fn appending_after_a_kill_keeps_every_whole_record() {
+        let (e, tasks, dir) = fixture("append");
+        let path = dir.join("runs.jsonl");
+        let (a, b) = (record_of(&e, &tasks[0], 1), record_of(&e, &tasks[1], 2));
+        let line = |r: &Record| serde_json::to_string(r).unwrap();
+        let cases = [
+            // killed in the middle of writing a line: the fragment goes
+            (format!("{}\n{{\"task\": \"ecbs|cor", line(&a)), vec![a.clone(), b.clone()]),
+            // killed between a record and its newline: the record stays
+            (line(&a), vec![a.clone(), b.clone()]),
+            // nothing recorded but a fragment
+            ("{\"task\"".to_string(), vec![b.clone()]),
+            (String::new(), vec![b.clone()]),
+        ];
+        for (before, after) in cases {
+            std::fs::write(&path, &before).unwrap();
+            Appender::open(&path).unwrap().append(&b).unwrap();
+            assert_eq!(read_records(&path).unwrap(), after, "after {before:?}");
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert_eq!(text.lines().count(), after.len(), "{text:?}");
+            assert!(text.ends_with('\n'));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_run_stopped_from_outside_is_not_recorded_and_resumes() {
+        use std::os::unix::fs::PermissionsExt;
+        let (e, tasks, dir) = fixture("interrupted");
+        // a child that crashes on its first run and is sent SIGTERM on its second
+        let exe = dir.join("child.sh");
+        let once = dir.join("once");
+        let script = format!("#!/bin/sh\nif [ -e {0} ]; then kill -TERM $$; fi\ntouch {0}\nexit 3\n", once.display());
+        std::fs::write(&exe, script).unwrap();
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let out_dir = dir.join("out");
+        std::fs::create_dir_all(&out_dir).unwrap();
+        let first = record_of(&e, &tasks[0], 1);
+        let cut = format!("{}\n{{\"task\": \"pb|cor", serde_json::to_string(&first).unwrap());
+        std::fs::write(out_dir.join("runs.jsonl"), cut).unwrap();
+        let ctx = RunContext { exe, bench_dir: None, out_dir: out_dir.clone(), machine: Environment::default() };
+        let err = run(&e, &tasks, Shard::ALL, &ctx).unwrap_err().to_string();
+        assert!(err.starts_with(&format!("{}: stopped from outside (signal 15", tasks[2].id)), "{err}");
+        assert!(err.contains("1 runs recorded before it"), "{err}");
+        let records = read_dir_records(&out_dir).unwrap();
+        assert_eq!(records.len(), 2, "{records:?}");
+        assert_eq!(records[0], first);
+        assert_eq!((records[1].task.as_str(), records[1].status), (tasks[1].id.as_str(), RunStatus::Crashed));
+        let todo: Vec<usize> = pending(&e, &tasks, Shard::ALL, &records).iter().map(|t| t.index).collect();
+        assert_eq!(todo, [2, 3, 4, 5, 6, 7], "the interrupted run is the next to run");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
