@@ -1,8 +1,13 @@
 # A Kubernetes Indexed Job that runs one experiment in 8 shards. The image holds the
-# repository with `target/release/xtask` built, the benchmarks under /bench, and a
-# shared volume for the results. Merge and report afterwards from any pod or machine
-# that mounts the volume:
+# repository at /repo with `target/release/xtask` built there (it finds
+# data/experiments/ where it was built), the benchmarks under /bench, and a shared
+# volume for the results. Merge and report afterwards from any pod or machine that
+# mounts the volume:
 #   xtask sweep merge dense --out /results/dense && xtask sweep report dense --out /results/dense
+# A pod stopped early (eviction, deletion) loses only the run in progress: xtask, the
+# container's first process, has no SIGTERM handler and so ignores the SIGTERM, and the
+# SIGKILL after terminationGracePeriodSeconds leaves every recorded run whole. A failed
+# pod is retried (backoffLimitPerIndex) and resumes its shard (docs/sweeps.md).
 apiVersion: batch/v1
 kind: Job
 metadata:

@@ -4,6 +4,7 @@
 
 mod bench_one;
 mod child;
+mod cluster;
 mod sweep;
 
 use anyhow::{Context, Result, bail};
@@ -25,12 +26,16 @@ enum Command {
     /// The paper's experiments from data files: `sweep run NAME`, `merge`, `report`,
     /// `list` (docs/sweeps.md).
     Sweep(sweep::Args),
+    /// Install a one-node Slurm on localhost and run `docs/cluster/sweep.slurm` on it:
+    /// shards, cancel, resume and the time limit (as root; docs/sweeps.md).
+    ClusterTest(cluster::Args),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::BenchOne(args) => bench_one::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::ClusterTest(args) => cluster::run(args),
     }
 }
 

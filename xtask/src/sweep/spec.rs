@@ -782,6 +782,8 @@ alpha = 4
             names,
             [
                 "auto",
+                "cluster-limit",
+                "cluster-test",
                 "dense",
                 "dense-quick",
                 "dense-threads",
