@@ -396,6 +396,30 @@ mod tests {
         e.tasks().iter().take(3).map(record).collect()
     }
 
+    /// What `sweep.slurm` runs, with `echo` as the xtask, in the environment `env`.
+    fn script(env: &[(&str, &str)]) -> String {
+        let script = crate::repo_root().join("docs").join("cluster").join("sweep.slurm");
+        let mut c = Command::new("bash");
+        c.arg(script).args(["dense", "--instances", "5"]).env("XTASK", "echo").env("REPO", "/r");
+        for var in ["SHARDS", "OUT", "MAPF_BENCHMARKS", "SLURM_ARRAY_TASK_ID"] {
+            c.env_remove(var);
+        }
+        let out = c.envs(env.iter().copied()).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap().trim().to_string()
+    }
+
+    #[test]
+    fn the_slurm_script_passes_its_options_and_shards_to_the_sweep() {
+        let run = "sweep run dense --out /r/target/sweeps/dense --bench-dir /r/data/benchmarks";
+        assert_eq!(script(&[("SLURM_ARRAY_TASK_ID", "3")]), format!("{run} --instances 5"));
+        // a resubmission of some tasks names the first submission's count
+        let again = [("SLURM_ARRAY_TASK_ID", "3"), ("SHARDS", "16")];
+        assert_eq!(script(&again), format!("{run} --shard 3/16 --instances 5"));
+        let elsewhere = [("OUT", "/o"), ("MAPF_BENCHMARKS", "/b")];
+        assert_eq!(script(&elsewhere), "sweep run dense --out /o --bench-dir /b --instances 5");
+    }
+
     #[test]
     fn outcomes_compare_ids_parameters_statuses_and_socs_only() {
         let a = records();

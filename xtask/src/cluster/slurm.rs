@@ -34,12 +34,21 @@ pub fn install() -> Result<bool> {
     if missing.is_empty() {
         return Ok(false);
     }
-    let status = Command::new("apt-get")
-        .args(["install", "-y", "--no-install-recommends", "slurm-wlm", "munge"])
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .stdout(Stdio::null())
-        .status()
-        .context("cannot run apt-get (this test needs Debian's packages)")?;
+    let apt = |args: &[&str]| {
+        Command::new("apt-get")
+            .args(args)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdout(Stdio::null())
+            .status()
+            .context("cannot run apt-get (this test needs Debian's packages)")
+    };
+    let install = ["install", "-y", "--no-install-recommends", "slurm-wlm", "munge"];
+    let mut status = apt(&install)?;
+    if !status.success() {
+        // a machine that has never fetched the package lists
+        apt(&["update"])?;
+        status = apt(&install)?;
+    }
     if !status.success() {
         bail!("apt-get install slurm-wlm munge failed ({status}); missing: {}", missing.join(", "));
     }
