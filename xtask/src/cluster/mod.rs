@@ -126,24 +126,7 @@ impl Test<'_> {
         let tasks = self.experiment.tasks();
         let shard_size = |i: usize| tasks.iter().filter(|t| Shard { index: i, count: self.shards }.contains(t)).count();
         let file = |i: usize| out.join(Shard { index: i, count: self.shards }.file_name());
-        // cancel the first task seen running with some of its runs recorded and not all
-        let mut cancelled = None;
-        while cancelled.is_none() && !self.queue(&job)?.is_empty() {
-            for (task, state) in self.queue(&job)? {
-                let Some(i) = task.strip_prefix(&format!("{job}_")).and_then(|i| i.parse::<usize>().ok()) else {
-                    continue;
-                };
-                let recorded = count_lines(&file(i));
-                if state == "RUNNING" && recorded >= 1 && recorded < shard_size(i) {
-                    self.cluster.output("scancel", &[&task])?;
-                    self.log.say(format!("scancel {task} after {recorded} of its {} runs", shard_size(i)));
-                    cancelled = Some(i);
-                    break;
-                }
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        let Some(cancelled) = cancelled else { bail!("every task of job {job} ended before one could be cancelled") };
+        let cancelled = self.cancel_midway(&job, &shard_size, &file)?;
         self.wait(&job, Duration::from_secs(600))?;
         self.log.say(format!("job {job} ended: {}", self.states(&job)?));
         let said = self.said(&out, &job, cancelled, "CANCELLED");
@@ -172,7 +155,7 @@ impl Test<'_> {
             }
         }
         let resumed = whole_records(&file(cancelled))?;
-        if resumed[..kept.len()] != kept[..] || resumed.len() != shard_size(cancelled) {
+        if resumed.get(..kept.len()) != Some(&kept[..]) || resumed.len() != shard_size(cancelled) {
             bail!("shard {cancelled} holds {} records, not its {} kept and {missing} new", resumed.len(), kept.len());
         }
         self.log.say(format!(
@@ -184,6 +167,31 @@ impl Test<'_> {
         let n = same_runs(&local, &merged)?;
         self.log.say(format!("merged: {n} runs, the same ids, parameters, statuses and SOCs as the local sweep"));
         Ok(())
+    }
+
+    /// Cancels the first task of the array `job` seen running with some of its runs
+    /// recorded and not all; returns its index.
+    fn cancel_midway(
+        &self,
+        job: &str,
+        size: &dyn Fn(usize) -> usize,
+        file: &dyn Fn(usize) -> PathBuf,
+    ) -> Result<usize> {
+        while !self.queue(job)?.is_empty() {
+            for (task, state) in self.queue(job)? {
+                let Some(i) = task.strip_prefix(&format!("{job}_")).and_then(|i| i.parse::<usize>().ok()) else {
+                    continue;
+                };
+                let recorded = count_lines(&file(i));
+                if state == "RUNNING" && recorded >= 1 && recorded < size(i) {
+                    self.cluster.output("scancel", &[&task])?;
+                    self.log.say(format!("scancel {task} after {recorded} of its {} runs", size(i)));
+                    return Ok(i);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        bail!("every task of job {job} ended before one could be cancelled")
     }
 
     /// The job with the 1-minute limit: killed with runs left, its records whole, and
@@ -203,8 +211,11 @@ impl Test<'_> {
         if records.is_empty() || recorded != first {
             bail!("job {job} should have recorded the first runs of the task list, not {recorded:?}");
         }
-        let pending = self.dry_run(&out)?;
         let rest: Vec<&str> = tasks[records.len()..].iter().map(|t| t.id.as_str()).collect();
+        let Some(resume_at) = rest.first() else {
+            bail!("job {job} finished every run of {LIMITED}: its last run needs to be longer than the job's limit");
+        };
+        let pending = self.dry_run(&out)?;
         if pending != rest {
             bail!("after the time limit, the sweep would run {pending:?}, not the {} unrecorded runs", rest.len());
         }
@@ -216,9 +227,8 @@ impl Test<'_> {
             bail!("job {job} left its solver running: processes {left:?}");
         }
         self.log.say(format!(
-            "{} whole records of finished runs, and the sweep resumes at {} (the {} unrecorded runs)",
+            "{} whole records of finished runs, and the sweep resumes at {resume_at} (the {} unrecorded runs)",
             records.len(),
-            rest[0],
             rest.len()
         ));
         Ok(())
