@@ -1,10 +1,11 @@
 //! `mapf`: solve MovingAI MAPF instances with bounded-suboptimal conflict-based search,
-//! validate solution files, and generate instances. Only this binary prints; the
+//! validate solution files, generate instances, and draw plans. Only this binary prints; the
 //! solvers report through `SolveReport` (ARCHITECTURE.md: solvers never print).
 
 mod exit;
 mod r#gen;
 mod load;
+mod render;
 mod signals;
 mod solve;
 mod validate;
@@ -31,6 +32,9 @@ enum Command {
     /// Write generated instances as .map and .scen files
     #[command(after_long_help = exit::HELP)]
     Gen(r#gen::GenArgs),
+    /// Draw a solution file: a page that plays it (.html), or a still picture (.png, .svg)
+    #[command(after_long_help = exit::HELP)]
+    Render(render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +44,7 @@ fn main() -> ExitCode {
         Command::Solve(args) => solve::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Gen(args) => r#gen::run(args),
+        Command::Render(args) => render::run(args),
     };
     match result {
         Ok(code) => code.into(),
