@@ -310,11 +310,18 @@ const HOME: &str = "\u{E011}";
 fn check_positions(browser: &Browser, plan: &[Vec<(u32, u32)>], colors: &[[u8; 3]], goals: &[(u32, u32)], t: usize) {
     let shot = browser.screenshot();
     let to_pixel = browser.cells();
+    // Zoomed in, some cells are out of view.
+    let [left, top, width, height] = browser.rect("#canvas");
+    let (width, height) = (width.min(f64::from(shot.width) - left), height.min(f64::from(shot.height) - top));
+    let in_view = |cell| {
+        let (x, y) = to_pixel(cell);
+        x >= left && y >= top && x < left + width && y < top + height
+    };
     let here = &plan[t.min(plan.len() - 1)];
     let mut checked = 0;
     for (a, &cell) in here.iter().enumerate() {
         // Two agents on one cell show only one of them.
-        if here.iter().filter(|&&c| c == cell).count() > 1 {
+        if here.iter().filter(|&&c| c == cell).count() > 1 || !in_view(cell) {
             continue;
         }
         let (x, y) = to_pixel(cell);
@@ -330,7 +337,7 @@ fn check_positions(browser: &Browser, plan: &[Vec<(u32, u32)>], colors: &[[u8; 3
     let empty = (0..32u32)
         .flat_map(|y| (0..32u32).map(move |x| (x, y)))
         .filter(|&(x, y)| rows[y as usize].as_bytes()[x as usize] == b'.')
-        .filter(|c| !here.contains(c) && !goals.contains(c))
+        .filter(|&c| !here.contains(&c) && !goals.contains(&c) && in_view(c))
         .take(20);
     for cell in empty {
         let (x, y) = to_pixel(cell);
@@ -388,6 +395,27 @@ fn the_page_shows_each_agent_where_the_plan_puts_it() {
     browser.wait_for_t(last);
     check_positions(&browser, &plan, &colors, &goals, last);
     assert_eq!(browser.text("#tlabel"), format!("t = {last} / {last}"));
+
+    // Zoomed in twice with the + key (around the middle), then fitted again with 0.
+    let scale = |b: &Browser| -> f64 {
+        let view = b.attribute("#canvas", "data-view").expect("the canvas's data-view");
+        view.split(' ').next().and_then(|s| s.parse().ok()).expect("a scale")
+    };
+    let fitted = scale(&browser);
+    browser.key("+");
+    browser.key("+");
+    let started_zoom = Instant::now();
+    while (scale(&browser) / fitted - 1.5625).abs() > 1e-9 {
+        assert!(
+            started_zoom.elapsed() < Duration::from_secs(10),
+            "+ twice gave the scale {}",
+            scale(&browser) / fitted
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    check_positions(&browser, &plan, &colors, &goals, last);
+    browser.key("0");
 
     // Play from the start at 16 steps a second, then pause.
     browser.key(HOME);
