@@ -62,12 +62,12 @@ impl From<Code> for std::process::ExitCode {
 /// The exit codes as `--help` shows them.
 pub const HELP: &str = "\
 Exit codes:
-  0    solved (solve), the solution is valid (validate), files written (gen)
+  0    solved (solve), the solution is valid (validate), files written (gen, render)
   1    internal error, or validate found violations
   2    bad input: unreadable or malformed files (file:line: reason), bad parameters
   3    timeout
   4    infeasible: the instance has no solution
-  5    resource limit: --max-expansions or --memory-limit-mb reached
+  5    resource limit: --max-expansions, --memory-limit-mb, or threads not started
   130  interrupted (Ctrl-C, SIGINT)
   143  terminated (SIGTERM): stopped as by the first Ctrl-C";
 
