@@ -82,19 +82,23 @@ impl HlNode {
     }
 
     /// Estimated bytes this node keeps alive on its own, as the allocator hands them
-    /// out ([`heap_chunk`]): the node itself, its tables and conflict list at their
-    /// capacities, and [`HlNode::shared_bytes`].
+    /// out ([`heap_chunk`]): [`HlNode::freed_bytes`] and [`HlNode::shared_bytes`].
     pub fn bytes(&self) -> u64 {
+        self.freed_bytes() + self.shared_bytes()
+    }
+
+    /// What expanding the node gives back: the node itself and its tables and conflict
+    /// list at their capacities.
+    pub fn freed_bytes(&self) -> u64 {
         std::mem::size_of::<HlNode>() as u64
             + heap_chunk(self.paths.capacity() * std::mem::size_of::<SharedPath>())
             + heap_chunk(self.lbs.capacity() * std::mem::size_of::<u32>())
             + heap_chunk(self.conflicts.capacity() * std::mem::size_of::<Conflict>())
-            + self.shared_bytes()
     }
 
-    /// The part of [`HlNode::bytes`] that the node's children share and so keep alive
-    /// after the node is expanded: the paths it made (the root's every path, a child's
-    /// the longest, standing for the one its split replanned) and its constraint link.
+    /// What the node's children share and so keep alive after it is expanded: the paths
+    /// it made (the root's every path, a child's the longest, standing for the one its
+    /// split replanned) and its constraint link.
     pub fn shared_bytes(&self) -> u64 {
         let path = |p: &SharedPath| heap_chunk(ARC_COUNTS + p.len() * std::mem::size_of::<Cell>());
         let paths = if self.depth == 0 {
@@ -103,11 +107,6 @@ impl HlNode {
             self.paths.iter().max_by_key(|p| p.len()).map_or(0, path)
         };
         paths + self.constraints.as_ref().map_or(0, |_| heap_chunk(ARC_COUNTS + std::mem::size_of::<ConstraintLink>()))
-    }
-
-    /// What expanding the node gives back: [`HlNode::bytes`] less what its children keep.
-    pub fn freed_bytes(&self) -> u64 {
-        self.bytes() - self.shared_bytes()
     }
 
     /// The conflict to split on under `choice`; every rule is a function of the node
