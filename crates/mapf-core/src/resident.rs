@@ -39,8 +39,8 @@ fn field(status: &str, key: &str) -> Option<u64> {
 
 /// How often a watch reads the resident size: often enough that a search growing at a
 /// few hundred MB/s adds only a few MB between two reads, rarely enough to cost nothing
-/// measurable (one read takes about 15 microseconds).
-const PERIOD_NS: u64 = 2_000_000;
+/// measurable (one read takes about 11 microseconds: 0.2% of one thread).
+const PERIOD_NS: u64 = 5_000_000;
 
 /// The time the system takes to take back a process's memory when it exits, per GiB
 /// resident: about 170 ms measured on a 2-core Linux machine with 4 KiB pages, rounded
@@ -50,7 +50,7 @@ const EXIT_NS_PER_GIB: u64 = 200_000_000;
 /// The same for each of its threads: 512 threads took about 90 ms to end there.
 const EXIT_NS_PER_THREAD: u64 = 300_000;
 
-/// The process's resident size, read at most every 2 ms by whichever thread checks
+/// The process's resident size, read at most every 5 ms by whichever thread checks
 /// first, with its thread count: a cap on it (once over, it stays over, so that every
 /// thread stops), and the time the process will need to exit with that much memory and
 /// that many threads ([`ResidentWatch::exit_reserve`]).
