@@ -43,6 +43,10 @@ pub struct Args {
     /// Time limit in seconds.
     #[arg(long, value_name = "SECONDS")]
     time_limit: f64,
+    /// End at once when standard input closes: the sweep that started this run holds it
+    /// open, so the sweep's end, even by SIGKILL, ends the run too.
+    #[arg(long, hide = true)]
+    watch_parent: bool,
 }
 
 fn parse_spec(s: &str) -> std::result::Result<SolverSpec, String> {
@@ -83,9 +87,18 @@ pub struct ChildReport {
     pub peak_rss_kb: Option<u64>,
 }
 
+/// The exit code of a `--watch-parent` run whose sweep has ended: nobody reads it.
+pub const ORPHANED: i32 = 70;
+
 pub fn run(args: Args) -> Result<()> {
     if !(args.time_limit > 0.0 && args.time_limit.is_finite()) {
         bail!("--time-limit must be a positive number of seconds, not {}", args.time_limit);
+    }
+    if args.watch_parent {
+        std::thread::spawn(|| {
+            let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
+            std::process::exit(ORPHANED);
+        });
     }
     let t = Instant::now();
     let instance = load(&args)?;

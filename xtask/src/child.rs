@@ -62,14 +62,26 @@ pub enum Supervised {
 }
 
 /// Runs `exe args`, killing it after `kill_after`, or as soon as its peak resident
-/// memory passes `memory_limit_kb`.
-pub fn supervise(exe: &Path, args: &[String], kill_after: Duration, memory_limit_kb: Option<u64>) -> Supervised {
+/// memory passes `memory_limit_kb`. With `hold_stdin` the child's standard input is a
+/// pipe this process holds open until the child has ended, so that a child that waits
+/// for its end (`bench-one --watch-parent`) ends when this process does, however it
+/// ends; otherwise the child's standard input is empty.
+pub fn supervise(
+    exe: &Path,
+    args: &[String],
+    kill_after: Duration,
+    memory_limit_kb: Option<u64>,
+    hold_stdin: bool,
+) -> Supervised {
     let started = Instant::now();
+    let stdin = if hold_stdin { Stdio::piped() } else { Stdio::null() };
     let mut child: Child =
-        match Command::new(exe).args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn() {
+        match Command::new(exe).args(args).stdin(stdin).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn() {
             Ok(c) => c,
             Err(e) => return Supervised::NotStarted(format!("cannot start {}: {e}", exe.display())),
         };
+    // dropped when this function returns, after the child has ended
+    let _held = child.stdin.take();
     let out = drain(child.stdout.take().expect("stdout is piped"));
     let err = drain(child.stderr.take().expect("stderr is piped"));
     let proc_status = PathBuf::from(format!("/proc/{}/status", child.id()));
@@ -114,10 +126,12 @@ fn drain(mut r: impl Read + Send + 'static) -> JoinHandle<String> {
     })
 }
 
-/// Runs `exe args` (an `xtask bench-one` child), killing it after `kill_after` or past
-/// `memory_limit_kb`, and reads its report.
+/// Runs `exe args` (an `xtask bench-one` child, which ends with this process), killing
+/// it after `kill_after` or past `memory_limit_kb`, and reads its report.
 pub fn run_child(exe: &Path, args: &[String], kill_after: Duration, memory_limit_kb: Option<u64>) -> ChildOutcome {
-    match supervise(exe, args, kill_after, memory_limit_kb) {
+    let mut args = args.to_vec();
+    args.push("--watch-parent".into());
+    match supervise(exe, &args, kill_after, memory_limit_kb, true) {
         Supervised::NotStarted(message) => ChildOutcome::Died { how: "not started".into(), message, peak_rss_kb: None },
         Supervised::Killed { after_s, peak_rss_kb } => ChildOutcome::Killed { after_s, peak_rss_kb },
         Supervised::OutOfMemory { after_s, peak_rss_kb } => ChildOutcome::OutOfMemory { after_s, peak_rss_kb },

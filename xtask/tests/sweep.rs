@@ -197,3 +197,34 @@ fn bad_experiments_and_shards_fail_with_a_reason() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("shard"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A `bench-one --watch-parent` run ends at once when the sweep that started it is gone
+/// (its standard input closes), not at its own time limit: a sweep killed alone leaves
+/// no solver behind.
+#[test]
+fn a_watched_run_ends_with_its_parent() {
+    let (map, scen) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
+    let mut child = xtask()
+        .arg("bench-one")
+        .arg("--map")
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .args(["--agents", "400", "--time-limit", "120", "--watch-parent", "--spec", r#"{"algo":"ecbs"}"#])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("xtask bench-one starts");
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    assert!(child.try_wait().unwrap().is_none(), "the run ended before its parent did");
+    drop(child.stdin.take());
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < std::time::Duration::from_secs(30), "the run outlived its parent");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(70), "{status}");
+}

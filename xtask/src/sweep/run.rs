@@ -430,7 +430,7 @@ fn external(
     ];
     let words = external_args(command, &values);
     let (exe, args) = words.split_first().context("the command is empty")?;
-    let finished = match child::supervise(Path::new(exe), args, kill_after, memory_kb) {
+    let finished = match child::supervise(Path::new(exe), args, kill_after, memory_kb, false) {
         Supervised::NotStarted(message) => bail!(message),
         Supervised::Interrupted { how } => return Err(Interrupted(how).into()),
         Supervised::Killed { after_s, peak_rss_kb } => {
