@@ -22,8 +22,8 @@ pub struct ValidateArgs {
     #[arg(short = 'm', long, value_name = "FILE")]
     pub map: Option<PathBuf>,
 
-    /// MovingAI .scen file. Without --map and --scen the solution is checked against the
-    /// built-in default instance
+    /// MovingAI .scen file. Without --map and --scen the solution is read as a plan for
+    /// the built-in default instance
     #[arg(short = 'a', visible_short_alias = 'i', long, value_name = "FILE")]
     pub scen: Option<PathBuf>,
 
