@@ -6,6 +6,7 @@
 use crate::expand::{Expander, Expansion};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
+use crate::reasoning::Reasoning;
 use crate::shell::{self, Shell};
 use lowlevel::{Failure, threshold_of};
 use mapf_core::{Budget, HandoffSlot, Infeasibility, Instance, Outcome, SolveReport, Solver, Stats, Stop};
@@ -27,6 +28,8 @@ pub struct EcbsConfig {
     /// The low level's FOCAL order among nodes of equal conflicts
     /// ([`lowlevel::Query::greed`]; default 0: by `f`, as ECBS has it).
     pub ll_greed: u32,
+    /// Symmetry reasoning in the splits (default: none; docs/design.md section 2.6).
+    pub reasoning: Reasoning,
 }
 
 /// The default [`EcbsConfig::ll_effort_cap`]: the value that solved the most runs of the
@@ -42,6 +45,7 @@ impl Default for EcbsConfig {
             ll_effort_cap: Some(DEFAULT_LL_EFFORT_CAP),
             choice: ConflictChoice::Earliest,
             ll_greed: 0,
+            reasoning: Reasoning::default(),
         }
     }
 }

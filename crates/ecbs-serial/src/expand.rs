@@ -1,7 +1,8 @@
 //! Node construction and expansion (docs/design.md section 2): the root with every agent
 //! planned against the agents planned before it, the split on a conflict into two
-//! children with one new constraint each, incremental conflict upkeep, and bypass
-//! (Boyarski et al. 2015 in the bounded form of EECBS).
+//! children with one new constraint each (or, with [`Reasoning`], the target split of
+//! `crate::reasoning`), incremental conflict upkeep, and bypass (Boyarski et al. 2015 in
+//! the bounded form of EECBS).
 //!
 //! An [`Expander`] owns one thread's scratch space (focal search, constraint set, CAT),
 //! so the parallel solvers run one per thread over shared [`Problem`] data.
@@ -9,6 +10,7 @@
 use crate::bypass::{self, Admission};
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
+use crate::reasoning::{self, Reasoning};
 use lowlevel::{
     Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of,
 };
@@ -80,6 +82,8 @@ pub struct ExpandCounters {
     pub generated: u64,
     pub ll_searches: u64,
     pub bypasses: u64,
+    /// Splits made by target reasoning ([`Reasoning::target`]).
+    pub target_splits: u64,
 }
 
 /// The scratch space of one low-level search: the search, its constraints and the CAT
@@ -151,6 +155,8 @@ pub struct Expander {
     pub counters: ExpandCounters,
     /// Which conflict a split takes (serial ECBS: the earliest).
     pub choice: ConflictChoice,
+    /// How a split is made (default: none of the reasoning, plain ECBS's split).
+    pub reasoning: Reasoning,
 }
 
 impl Expander {
@@ -183,6 +189,7 @@ impl Expander {
             second: None,
             counters: ExpandCounters::default(),
             choice: ConflictChoice::Earliest,
+            reasoning: Reasoning::default(),
         }
     }
 
@@ -231,6 +238,10 @@ impl Expander {
         c
     }
 
+    fn goals(&self) -> &[Cell] {
+        &self.problem.instance.goals
+    }
+
     fn plan(&mut self, agent: usize, cat: Option<&Cat>, budget: &Budget) -> Result<lowlevel::Found, Failure> {
         self.counters.ll_searches += 1;
         self.main.plan(&self.problem, agent, cat, self.effort_cap, budget)
@@ -272,7 +283,14 @@ impl Expander {
         let conflict: Conflict = node.choose_conflict(self.choice).expect("expand needs a conflict");
         let threshold = threshold_of(self.problem.w, lb_min);
         let mut children = Vec::with_capacity(2);
-        let branches = conflict.branches();
+        let target = self.reasoning.target.then(|| reasoning::target_branches(&conflict, &node.paths, self.goals()));
+        let branches = match target.flatten() {
+            Some(b) => {
+                self.counters.target_splits += 1;
+                b
+            }
+            None => conflict.branches(),
+        };
         // With a second scratch, both children's searches run at once, up front.
         let mut ahead = [None, None];
         if let Some((join, second)) = self.second.as_mut() {

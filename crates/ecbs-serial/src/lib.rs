@@ -1,6 +1,6 @@
 //! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue, the expander (split, incremental conflicts, bypass), the shell of a run, and
+//! queue, the expander (split, target reasoning, incremental conflicts, bypass), the shell of a run, and
 //! the background freeing of large trees.
 
 pub mod bypass;
@@ -10,6 +10,7 @@ pub mod expand;
 pub mod node;
 pub mod queue;
 pub mod reap;
+pub mod reasoning;
 pub mod shell;
 
 pub use bypass::Admission;
@@ -18,4 +19,5 @@ pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
 pub use expand::{Expander, Expansion, Join, Problem};
 pub use node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 pub use queue::FocalQueue;
+pub use reasoning::Reasoning;
 pub use shell::Shell;

@@ -84,10 +84,12 @@ pub fn precheck(instance: &Instance, w: f64, budget: &Budget) -> Option<Outcome>
     None
 }
 
-/// An expander over `problem` with `config`'s bypass, effort cap and conflict choice.
+/// An expander over `problem` with `config`'s bypass, effort cap, conflict choice and
+/// reasoning.
 pub fn expander(problem: Arc<Problem>, config: &EcbsConfig) -> Expander {
     let mut ex = Expander::new(problem, config.bypass, config.ll_effort_cap);
     ex.choice = config.choice;
+    ex.reasoning = config.reasoning;
     ex
 }
 
@@ -100,6 +102,7 @@ pub fn add_counters(stats: &mut Stats, ex: &Expander) {
     stats.hl_expanded += ex.counters.expanded;
     stats.hl_generated += ex.counters.generated;
     stats.bypasses += ex.counters.bypasses;
+    stats.target_splits += ex.counters.target_splits;
 }
 
 /// The solution of a conflict-free node, trimmed.

@@ -1,10 +1,13 @@
 //! CBS constraints of one agent (docs/design.md section 2): vertex `<v, t>` and edge
-//! `<u, v, t>` (no move from u to v arriving at t), gathered into a set the low-level
-//! search can test in O(1). A target conflict is resolved with vertex constraints on the
-//! resting agent's goal, which the search honours by accepting the goal only after the
-//! last constraint on it.
+//! `<u, v, t>` (no move from u to v arriving at t), and the two of target reasoning
+//! (docs/design.md section 2.6): a length constraint (the final arrival at the goal is
+//! later than `t`) and a vertex constraint over the unbounded range `t..` (never on `v`
+//! from `t` on), gathered into a set the low-level search can test in O(1). A target
+//! conflict is resolved with vertex constraints on the resting agent's goal (or, with
+//! target reasoning, a length constraint), which the search honours by accepting the
+//! goal only after the last constraint on it.
 
-use hashbrown::HashSet;
+use hashbrown::{HashMap, HashSet};
 use mapf_core::Cell;
 
 /// One constraint on one agent.
@@ -14,12 +17,22 @@ pub enum Constraint {
     Vertex { cell: Cell, t: u32 },
     /// The agent may not move from `from` at `t - 1` to `to` at `t`.
     Edge { from: Cell, to: Cell, t: u32 },
+    /// The agent's final arrival at its goal is later than `t`: it may stand on its goal
+    /// at `t`, but not rest there for good from `t` or earlier (its path is longer than
+    /// `t`). The resting agent's child of a target split.
+    ArriveAfter { t: u32 },
+    /// The agent may not be on `cell` at any time `>= t`. The crossing agent's child of
+    /// a target split; tested without enumerating the times.
+    AvoidFrom { cell: Cell, t: u32 },
 }
 
 impl Constraint {
     pub fn time(&self) -> u32 {
         match *self {
-            Constraint::Vertex { t, .. } | Constraint::Edge { t, .. } => t,
+            Constraint::Vertex { t, .. }
+            | Constraint::Edge { t, .. }
+            | Constraint::ArriveAfter { t }
+            | Constraint::AvoidFrom { t, .. } => t,
         }
     }
 }
@@ -29,6 +42,11 @@ impl Constraint {
 pub struct ConstraintSet {
     vertex: HashSet<(u32, u32)>,
     edge: HashSet<(u32, u32, u32)>,
+    /// `cell -> t`: the agent may not be on `cell` at any time `>= t` (the smallest such
+    /// `t` of the cell's [`Constraint::AvoidFrom`]s).
+    avoid: HashMap<u32, u32>,
+    /// An [`Constraint::AvoidFrom`] names the agent's own goal: it can never rest there.
+    goal_avoided: bool,
     max_t: u32,
     earliest_goal: u32,
 }
@@ -45,6 +63,8 @@ impl ConstraintSet {
     pub fn reset(&mut self, goal: Cell, constraints: impl IntoIterator<Item = Constraint>) {
         self.vertex.clear();
         self.edge.clear();
+        self.avoid.clear();
+        self.goal_avoided = false;
         self.max_t = 0;
         self.earliest_goal = 0;
         for c in constraints {
@@ -59,17 +79,32 @@ impl ConstraintSet {
                 Constraint::Edge { from, to, t } => {
                     self.edge.insert((from.0, to.0, t));
                 }
+                Constraint::ArriveAfter { t } => self.earliest_goal = self.earliest_goal.max(t + 1),
+                Constraint::AvoidFrom { cell, t } => {
+                    let from = self.avoid.entry(cell.0).or_insert(t);
+                    *from = (*from).min(t);
+                    self.goal_avoided |= cell == goal;
+                }
             }
         }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.vertex.is_empty() && self.edge.is_empty()
+        self.vertex.is_empty() && self.edge.is_empty() && self.avoid.is_empty() && self.earliest_goal == 0
     }
 
+    /// Whether the agent may not be on `cell` at `t`: a vertex constraint at `t`, or an
+    /// [`Constraint::AvoidFrom`] on `cell` from `t` or earlier.
     #[inline]
     pub fn vertex_blocked(&self, cell: Cell, t: u32) -> bool {
-        !self.vertex.is_empty() && self.vertex.contains(&(cell.0, t))
+        (!self.vertex.is_empty() && self.vertex.contains(&(cell.0, t)))
+            || (!self.avoid.is_empty() && self.avoid.get(&cell.0).is_some_and(|&from| t >= from))
+    }
+
+    /// Whether the agent may end its path on its goal at all: not when it must keep off
+    /// its goal from some time on.
+    pub fn may_rest(&self) -> bool {
+        !self.goal_avoided
     }
 
     #[inline]
@@ -83,7 +118,7 @@ impl ConstraintSet {
     }
 
     /// The first time at which the agent may end its path on its goal: one after the
-    /// last vertex constraint on the goal.
+    /// last vertex constraint on the goal and after every [`Constraint::ArriveAfter`].
     pub fn earliest_goal_time(&self) -> u32 {
         self.earliest_goal
     }
@@ -114,5 +149,29 @@ mod tests {
         let e = ConstraintSet::new(goal, []);
         assert!(e.is_empty());
         assert_eq!(e.earliest_goal_time(), 0);
+    }
+
+    #[test]
+    fn length_and_range_constraints() {
+        let goal = Cell(3);
+        let s = ConstraintSet::new(
+            goal,
+            [
+                Constraint::ArriveAfter { t: 6 },
+                Constraint::AvoidFrom { cell: Cell(1), t: 9 },
+                Constraint::AvoidFrom { cell: Cell(1), t: 4 },
+                Constraint::ArriveAfter { t: 2 },
+            ],
+        );
+        assert!(!s.is_empty());
+        assert_eq!(s.earliest_goal_time(), 7, "after the later length constraint");
+        assert!(!s.vertex_blocked(goal, 6), "a length constraint blocks no cell");
+        assert!(!s.vertex_blocked(Cell(1), 3));
+        assert!(s.vertex_blocked(Cell(1), 4) && s.vertex_blocked(Cell(1), 9) && s.vertex_blocked(Cell(1), u32::MAX));
+        assert!(!s.vertex_blocked(Cell(2), 100));
+        assert_eq!(s.max_time(), 9);
+        assert!(s.may_rest());
+        assert!(!ConstraintSet::new(goal, [Constraint::AvoidFrom { cell: goal, t: 50 }]).may_rest());
+        assert!(!ConstraintSet::new(goal, [Constraint::ArriveAfter { t: 0 }]).is_empty());
     }
 }

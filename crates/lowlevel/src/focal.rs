@@ -170,6 +170,9 @@ pub struct FocalSearch {
     astar_mode: bool,
     /// [`Query::greed`] of the current search.
     greed: u32,
+    /// The current search's [`ConstraintSet::earliest_goal_time`]: a path is never
+    /// trimmed below it.
+    earliest: u32,
     goal_visits: Vec<u32>,
     /// Totals over every search run with this object.
     pub counters: Counters,
@@ -288,11 +291,12 @@ impl FocalSearch {
             if d == UNREACHABLE { UNREACHABLE } else { d.max(earliest.saturating_sub(t)) }
         };
         let h0 = h(q.start, 0);
-        if h0 == UNREACHABLE || q.constraints.vertex_blocked(q.start, 0) {
+        if h0 == UNREACHABLE || q.constraints.vertex_blocked(q.start, 0) || !q.constraints.may_rest() {
             return Err(Failure::NoPath);
         }
         self.reset(h0, q.grid.num_cells(), max_t);
         self.greed = q.greed;
+        self.earliest = earliest;
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
         let root = Node {
@@ -482,9 +486,13 @@ impl FocalSearch {
             id = n.parent;
         }
         path.reverse();
-        // Waits on the goal before acceptance are not part of the cost.
+        // Waits on the goal before acceptance are not part of the cost, down to the
+        // earliest time the goal may be accepted: a vertex constraint on the goal keeps
+        // the agent off it there anyway, but a length constraint
+        // (`Constraint::ArriveAfter`) lets it wait on the goal and still counts the
+        // path to that time.
         let goal = *path.last().expect("a path has a cell");
-        while path.len() > 1 && path[path.len() - 2] == goal {
+        while path.len() > 1 && path.len() as u32 - 1 > self.earliest && path[path.len() - 2] == goal {
             path.pop();
         }
         let cost = path.len() as u32 - 1;
@@ -609,6 +617,35 @@ mod tests {
         assert_eq!(r.cost, 3);
         assert_eq!(r.lb, 3);
         assert_eq!(coords(&fx, &r.path)[2], (1, 0));
+    }
+
+    #[test]
+    fn a_length_constraint_keeps_the_path_to_its_time() {
+        // The goal may be reached at t = 2 but not rested on before t = 5: waiting on it
+        // is allowed, and the waits up to t = 5 stay in the path and its cost.
+        let fx = fixture("...", (0, 0), (2, 0));
+        let r = run(&fx, &[Constraint::ArriveAfter { t: 4 }], &Cat::new(3), 1.0).unwrap();
+        assert_eq!((r.cost, r.lb, r.path.len()), (5, 5, 6));
+        assert_eq!(r.path.last(), Some(&fx.goal));
+        // an earlier length constraint than the shortest path changes nothing
+        let r = run(&fx, &[Constraint::ArriveAfter { t: 1 }], &Cat::new(3), 1.0).unwrap();
+        assert_eq!((r.cost, r.lb), (2, 2));
+    }
+
+    #[test]
+    fn a_range_constraint_holds_at_every_later_time() {
+        let fx = fixture("...\n...", (0, 0), (2, 0));
+        let mid = fx.grid.cell_at(1, 0).unwrap();
+        // (1,0) is closed from t = 1 on: waiting does not help, the way is round below
+        let r = run(&fx, &[Constraint::AvoidFrom { cell: mid, t: 1 }], &Cat::new(6), 1.0).unwrap();
+        assert_eq!((r.cost, r.lb), (4, 4));
+        assert!(!r.path.contains(&mid), "{:?}", coords(&fx, &r.path));
+        // closed only from t = 5 on: the straight way passes at t = 1
+        let r = run(&fx, &[Constraint::AvoidFrom { cell: mid, t: 5 }], &Cat::new(6), 1.0).unwrap();
+        assert_eq!(r.cost, 2);
+        // an agent kept off its own goal from some time on can never rest there
+        let cons = [Constraint::AvoidFrom { cell: fx.goal, t: 30 }];
+        assert_eq!(run(&fx, &cons, &Cat::new(6), 2.0), Err(Failure::NoPath));
     }
 
     #[test]

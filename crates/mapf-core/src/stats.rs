@@ -32,6 +32,9 @@ pub struct Stats {
     pub ll_generated: u64,
     /// Bypasses adopted (a child's path taken into its parent instead of a split).
     pub bypasses: u64,
+    /// Splits made by target reasoning (docs/design.md section 2.6; runs with it on only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub target_splits: u64,
     pub soc: Option<u64>,
     pub makespan: Option<u64>,
     /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.
@@ -146,6 +149,10 @@ pub struct AutoChoice {
     pub threads: usize,
     /// The measurement that decided it, in words.
     pub reason: String,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 #[cfg(test)]

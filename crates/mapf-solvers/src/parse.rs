@@ -81,6 +81,16 @@ pub fn greed(s: &str) -> Result<u32, String> {
     }
 }
 
+/// `on` or `off` (a switch whose default is the solver's).
+pub fn on_off() -> impl TypedValueParser<Value = bool> {
+    PossibleValuesParser::new(["on", "off"]).map(|s: String| s == "on")
+}
+
+/// The name [`on_off`] reads back as `on`.
+pub fn on_off_name(on: bool) -> &'static str {
+    if on { "on" } else { "off" }
+}
+
 /// One of [`RootOrder`]'s names (clap lists them in the help and in the error).
 pub fn root_order() -> impl TypedValueParser<Value = RootOrder> {
     PossibleValuesParser::new(RootOrder::ALL.map(RootOrder::name))

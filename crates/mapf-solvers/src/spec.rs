@@ -7,7 +7,7 @@ use crate::auto::Auto;
 use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::{Ecbs, EcbsConfig};
+use ecbs_serial::{Ecbs, EcbsConfig, Reasoning};
 use improve::{ImproveConfig, Improving};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
@@ -102,6 +102,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_greed: Option<u32>,
 
+    /// Split a conflict with a resting agent by its arrival time and a range (docs/design.md 2.6) [default: off]
+    #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_reasoning: Option<bool>,
+
     /// dp-ecbs: how the threads share the search [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -176,6 +181,7 @@ impl Default for SolverSpec {
             bypass: true,
             ll_cap: None,
             ll_greed: None,
+            target_reasoning: None,
             distribution: None,
             alpha: None,
             min_yield: None,
@@ -224,6 +230,7 @@ impl SolverSpec {
             ((!self.bypass).then(|| "--no-bypass".to_string()), EVERY),
             (opt("ll-cap", self.ll_cap), EVERY),
             (opt("ll-greed", self.ll_greed), EVERY),
+            (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
             (opt("distribution", self.distribution.map(Distribution::name)), DP),
             (opt("alpha", self.alpha), PB),
             (opt("min-yield", self.min_yield), PB),
@@ -317,6 +324,7 @@ impl SolverSpec {
             bypass: self.bypass,
             ll_effort_cap: self.ll_cap.map_or(defaults.ll_effort_cap, |cap| (cap > 0).then_some(cap)),
             ll_greed: self.ll_greed.unwrap_or(defaults.ll_greed),
+            reasoning: Reasoning { target: self.target_reasoning.unwrap_or(defaults.reasoning.target) },
             ..defaults
         };
         match algo {
@@ -432,7 +440,16 @@ mod tests {
         for algo in ["ecbs", "dp-ecbs", "pb-ecbs", "auto"] {
             let spec = parse(&format!("--algo {algo} --ll-greed 5 --ll-cap 0 --no-bypass")).unwrap();
             assert!(spec.build().is_ok(), "{algo}");
+            for switch in ["on", "off"] {
+                let spec = parse(&format!("--algo {algo} --target-reasoning {switch}")).unwrap();
+                assert_eq!(spec.target_reasoning, Some(switch == "on"));
+                assert!(spec.options().ends_with(&format!("--target-reasoning {switch}")), "{}", spec.options());
+                assert!(spec.build().is_ok(), "{algo}");
+            }
         }
+        assert!(parse("--target-reasoning yes").is_err());
+        let from_toml: SolverSpec = toml::from_str("algo = \"pb-ecbs\"\ntarget_reasoning = true\n").unwrap();
+        assert_eq!(from_toml, parse("--algo pb-ecbs --target-reasoning on").unwrap());
     }
 
     #[test]

@@ -1,0 +1,268 @@
+//! Target reasoning (docs/design.md section 2.6) against the exact solver, in every
+//! solver of the ECBS family: on small maps built to hold corridors, dead-end pockets
+//! and goals in the way, and on random tiny maps, every plan of serial ECBS, DP-ECBS and
+//! PB-ECBS with `--target-reasoning on` is valid with `LB <= OPT`, `SOC <= w * LB` and
+//! `SOC <= w * OPT` for w in {1, 1.5, 2}; no instance the exact solver solves ends
+//! `Infeasible`, and none it proves infeasible gets a plan. The serial runs count the
+//! target splits, so the test fails if the reasoning never fires. Expansion caps only,
+//! never the clock.
+
+use ecbs_serial::ecbs::{EcbsConfig, run};
+use ecbs_serial::{Problem, Reasoning, shell};
+use mapf_core::validate::validate;
+use mapf_core::{Budget, Instance, Limit, Outcome, Solver, Stats};
+use mapf_solvers::{Algo, SolverSpec};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use std::cell::RefCell;
+use std::sync::Arc;
+use test_support::reference::ExactSolver;
+use test_support::tiny::{Case, cases};
+
+/// High-level expansions of a run on a solvable (or unknown) instance, and on one the
+/// exact solver proved infeasible.
+const CAP: u64 = 20_000;
+const SMALL_CAP: u64 = 1_000;
+const WS: [f64; 3] = [1.0, 1.5, 2.0];
+/// The largest share of serial runs on solvable instances allowed to hit [`CAP`] (ECBS's
+/// splitting is exponential on a few 3-agent shuffles, more of them on these corridor
+/// maps: see ecbs-serial's properties), and of those that hit it with the reasoning on
+/// but not off.
+const MAX_CAPPED_SHARE: f64 = 0.05;
+const MAX_LOST_SHARE: f64 = 0.02;
+
+/// Maps of at most 25 free cells with corridors (chains of cells with two neighbours),
+/// dead-end pockets and narrow doors, where an agent's goal often lies on another's way.
+const MAPS: &[&[&str]] = &[
+    // two rooms joined by a corridor of two cells
+    &["...@@", "...@@", "@.@@@", "@.@@@", "@...."],
+    // a long corridor with one side pocket
+    &["........", "@@@.@@@@"],
+    // a dead-end pocket off a small room
+    &["....", "....", "@.@@", "@.@@", "@.@@"],
+    // a ring around a block, with a tail
+    &["....", ".@@.", ".@@.", "....", "@@.@", "@@.@"],
+    // a door in a wall
+    &["..@..", "..@..", ".....", "..@..", "..@.."],
+    // a snake
+    &[".@...", ".@.@.", "...@.", "@@@@.", "....."],
+    // a corridor with a bay in the middle
+    &["@@.@@", ".....", "@@.@@", "@@.@@", "@...."],
+];
+
+/// One of [`MAPS`] with 2 or 3 agents on distinct random starts and goals.
+fn built_cases() -> impl Strategy<Value = Case> {
+    (0..MAPS.len(), 2usize..=3)
+        .prop_flat_map(|(m, k)| {
+            let rows = MAPS[m];
+            let free: Vec<(u32, u32)> = rows
+                .iter()
+                .enumerate()
+                .flat_map(|(y, r)| r.chars().enumerate().filter(|c| c.1 == '.').map(move |(x, _)| (x as u32, y as u32)))
+                .collect();
+            (Just(m), Just(k), Just(free.clone()).prop_shuffle(), Just(free).prop_shuffle())
+        })
+        .prop_map(|(m, k, s, g)| {
+            let agents: Vec<_> = (0..k).map(|i| (s[i], g[i])).collect();
+            Case::from_rows(MAPS[m], &agents)
+        })
+}
+
+/// What the property saw, printed at the end.
+#[derive(Debug, Default)]
+struct Tally {
+    cases: u64,
+    exact_solved: u64,
+    exact_infeasible: u64,
+    /// Serial runs with reasoning on, on solvable instances, and those that hit the cap.
+    serial_runs: u64,
+    serial_capped: u64,
+    /// Runs that hit the cap with the reasoning off, those that hit it only with the
+    /// reasoning on (lost), and only with it off (won).
+    off_capped: u64,
+    lost: u64,
+    won: u64,
+    /// Target splits over all serial runs with reasoning on, and the runs with one.
+    target_splits: u64,
+    runs_with_target_splits: u64,
+    /// DP-ECBS and PB-ECBS runs with reasoning on, those solved, and their target splits
+    /// (`stats.target_splits`).
+    parallel_runs: u64,
+    parallel_solved: u64,
+    dp_target_splits: u64,
+    pb_target_splits: u64,
+    /// Checks that failed (the property stops at the first, so this stays 0 on a pass).
+    false_results: u64,
+}
+
+fn fail<T>(msg: String) -> Result<T, TestCaseError> {
+    Err(TestCaseError::fail(msg))
+}
+
+/// Serial ECBS with target reasoning set to `target`, through the shell's own expander:
+/// the outcome, its stats and the number of target splits.
+fn serial(inst: &Instance, w: f64, target: bool, cap: u64) -> (Outcome, Stats, u64) {
+    let budget = Budget::unlimited().with_expansions(cap);
+    let mut stats = Stats::default();
+    if let Some(o) = shell::precheck(inst, w, &budget) {
+        return (o, stats, 0);
+    }
+    let config = EcbsConfig { w, reasoning: Reasoning { target }, ..EcbsConfig::default() };
+    let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), w)), &config);
+    let outcome = run(&mut ex, &budget, &mut stats);
+    shell::add_counters(&mut stats, &ex);
+    assert_eq!(stats.target_splits, ex.counters.target_splits, "the stats count the splits");
+    (outcome, stats, ex.counters.target_splits)
+}
+
+/// Checks one outcome against the exact optimum `opt` (`None`: infeasible).
+fn check(
+    inst: &Instance,
+    what: &str,
+    w: f64,
+    outcome: &Outcome,
+    lb: Option<u64>,
+    opt: Option<u64>,
+) -> Result<(), TestCaseError> {
+    match (outcome, opt) {
+        (Outcome::Solved(sol), Some(opt)) => {
+            let violations = validate(inst, sol);
+            if !violations.is_empty() {
+                let shown: Vec<String> = violations.iter().map(ToString::to_string).collect();
+                return fail(format!("{what} w {w}: invalid plan: {}; paths {:?}", shown.join("; "), sol.paths));
+            }
+            let soc = sol.soc(&inst.goals).expect("a valid plan ends on the goals");
+            let Some(lb) = lb else { return fail(format!("{what} w {w}: solved without a lower bound")) };
+            let bound = |x: u64| (soc as f64) <= w * x as f64 + 1e-9;
+            if lb > opt || !bound(lb) || !bound(opt) {
+                return fail(format!("{what} w {w}: SOC {soc}, LB {lb}, OPT {opt}: a bound is broken"));
+            }
+            Ok(())
+        }
+        (Outcome::Solved(sol), None) => fail(format!("{what} w {w}: a plan {:?} of an infeasible instance", sol.paths)),
+        (Outcome::Infeasible(why), Some(opt)) => fail(format!("{what} w {w}: Infeasible ({why:?}) but OPT is {opt}")),
+        (Outcome::Infeasible(_) | Outcome::ResourceLimit(Limit::Expansions), _) => Ok(()),
+        (other, _) => fail(format!("{what} w {w}: unexpected outcome {other:?}")),
+    }
+}
+
+/// Every solver with target reasoning on against the exact solver on one instance.
+fn check_case(case: &Case, tally: &RefCell<Tally>) -> Result<(), TestCaseError> {
+    let inst = case.instance();
+    let exact = ExactSolver.solve(&inst, &Budget::unlimited());
+    let opt = match &exact.outcome {
+        Outcome::Solved(_) => exact.stats.soc,
+        Outcome::Infeasible(_) => None,
+        other => return fail(format!("the exact solver did not finish: {other:?}")),
+    };
+    let cap = if opt.is_some() { CAP } else { SMALL_CAP };
+    {
+        let mut t = tally.borrow_mut();
+        t.cases += 1;
+        t.exact_solved += u64::from(opt.is_some());
+        t.exact_infeasible += u64::from(opt.is_none());
+    }
+    for w in WS {
+        let (outcome, stats, splits) = serial(&inst, w, true, cap);
+        check(&inst, "ecbs", w, &outcome, stats.lb, opt)?;
+        let capped = matches!(outcome, Outcome::ResourceLimit(_));
+        let off_capped = opt.is_some() && matches!(serial(&inst, w, false, cap).0, Outcome::ResourceLimit(_));
+        for algo in [Algo::DpEcbs, Algo::PbEcbs] {
+            let spec = SolverSpec {
+                algo,
+                w,
+                threads: Some(2),
+                target_reasoning: Some(true),
+                alpha: (algo == Algo::PbEcbs).then_some(1),
+                ..SolverSpec::default()
+            };
+            let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(cap));
+            check(&inst, algo.name(), w, &r.outcome, r.stats.lb, opt)?;
+            let mut t = tally.borrow_mut();
+            t.parallel_runs += 1;
+            t.parallel_solved += u64::from(r.outcome.solution().is_some());
+            match algo {
+                Algo::DpEcbs => t.dp_target_splits += r.stats.target_splits,
+                _ => t.pb_target_splits += r.stats.target_splits,
+            }
+        }
+        let mut t = tally.borrow_mut();
+        t.target_splits += splits;
+        t.runs_with_target_splits += u64::from(splits > 0);
+        if opt.is_some() {
+            t.serial_runs += 1;
+            t.serial_capped += u64::from(capped);
+            t.off_capped += u64::from(off_capped);
+            t.lost += u64::from(capped && !off_capped);
+            t.won += u64::from(off_capped && !capped);
+        }
+    }
+    Ok(())
+}
+
+fn runner(cases: u32) -> TestRunner {
+    TestRunner::new(Config {
+        cases,
+        source_file: Some(file!()),
+        max_shrink_iters: 100,
+        rng_seed: RngSeed::Random,
+        ..Config::default()
+    })
+}
+
+fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, min_splits: u64) {
+    let tally = RefCell::new(Tally::default());
+    let result = runner(cases).run(&strategy, |case| check_case(&case, &tally));
+    let mut t = tally.into_inner();
+    t.false_results = u64::from(result.is_err());
+    eprintln!("target reasoning, {name}: {t:#?}");
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
+    for (solver, splits) in
+        [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)]
+    {
+        assert!(splits >= min_splits, "target reasoning fired {splits} times in {solver}: {t:?}");
+    }
+    assert!(t.parallel_solved * 10 >= t.parallel_runs * 7, "the parallel solvers solve most runs: {t:?}");
+    let share = t.serial_capped as f64 / t.serial_runs.max(1) as f64;
+    assert!(share <= MAX_CAPPED_SHARE, "{} of {} runs hit the cap: {t:?}", t.serial_capped, t.serial_runs);
+    let lost = t.lost as f64 / t.serial_runs.max(1) as f64;
+    assert!(lost <= MAX_LOST_SHARE, "{} of {} runs hit the cap only with the reasoning: {t:?}", t.lost, t.serial_runs);
+}
+
+/// Maps with corridors, pockets and goals in the way.
+#[test]
+fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
+    check_all("built maps", built_cases(), 200, 100);
+}
+
+/// Random tiny maps, 1-3 agents anywhere (some infeasible).
+#[test]
+fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, 10);
+}
+
+/// The target split on the instance it is made for: agent 1's goal is in the middle of
+/// the corridor agent 0 must cross, and agent 1 gets there first. Without the reasoning
+/// the plain split repeats for the time steps agent 0 could pass at; with it, a split
+/// closes the goal for agent 0 from then on and the other child delays agent 1. Both
+/// solve within the bounds, and the reasoning needs no more expansions.
+#[test]
+fn a_goal_in_a_corridor_takes_the_target_split() {
+    let case = Case::from_rows(&["@@@.@@@", "......."], &[((0, 1), (6, 1)), ((2, 1), (3, 1))]);
+    let inst = case.instance();
+    let opt = ExactSolver.solve(&inst, &Budget::unlimited()).stats.soc;
+    for w in WS {
+        let (off, off_stats, none) = serial(&inst, w, false, CAP);
+        let (on, on_stats, splits) = serial(&inst, w, true, CAP);
+        assert_eq!(none, 0);
+        check(&inst, "ecbs off", w, &off, off_stats.lb, opt).unwrap();
+        check(&inst, "ecbs on", w, &on, on_stats.lb, opt).unwrap();
+        assert!(splits >= 1, "w {w}: no target split");
+        assert!(on_stats.soc.is_some() && off_stats.soc.is_some());
+        assert!(on_stats.hl_expanded <= off_stats.hl_expanded, "w {w}: {on_stats:?} vs {off_stats:?}");
+        eprintln!("corridor goal, w {w}: {} expansions off, {} on", off_stats.hl_expanded, on_stats.hl_expanded);
+    }
+}
