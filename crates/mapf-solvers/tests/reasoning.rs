@@ -4,8 +4,9 @@
 //! PB-ECBS with `--target-reasoning on` is valid with `LB <= OPT`, `SOC <= w * LB` and
 //! `SOC <= w * OPT` for w in {1, 1.5, 2}; no instance the exact solver solves ends
 //! `Infeasible`, and none it proves infeasible gets a plan. The serial runs count the
-//! target splits, so the test fails if the reasoning never fires. Expansion caps only,
-//! never the clock.
+//! target splits, so the test fails if the reasoning never fires. On larger grids with
+//! up to 10 agents (no exact solver) every plan is valid and within `w * LB`. Expansion
+//! caps only, never the clock.
 
 use ecbs_serial::ecbs::{EcbsConfig, run};
 use ecbs_serial::{Problem, Reasoning, shell};
@@ -203,7 +204,7 @@ fn check_case(case: &Case, tally: &RefCell<Tally>) -> Result<(), TestCaseError> 
 fn runner(cases: u32) -> TestRunner {
     TestRunner::new(Config {
         cases,
-        source_file: Some(file!()),
+        failure_persistence: None,
         max_shrink_iters: 100,
         rng_seed: RngSeed::Random,
         ..Config::default()
@@ -265,4 +266,76 @@ fn a_goal_in_a_corridor_takes_the_target_split() {
         assert!(on_stats.hl_expanded <= off_stats.hl_expanded, "w {w}: {on_stats:?} vs {off_stats:?}");
         eprintln!("corridor goal, w {w}: {} expansions off, {} on", off_stats.hl_expanded, on_stats.hl_expanded);
     }
+}
+
+/// What the larger-grid property saw.
+#[derive(Debug, Default)]
+struct LargeTally {
+    runs: u64,
+    solved: u64,
+    /// Runs solved with the reasoning off (serial only, for comparison).
+    off_solved: u64,
+    serial_runs: u64,
+    target_splits: u64,
+}
+
+/// 6x6 to 8x8 grids with up to 10 agents (no exact solver at this size): every plan of
+/// every solver with the reasoning on is valid with `SOC <= w * LB`, the serial run
+/// repeats exactly, and a run never ends `Infeasible` where the reasoning off solves.
+#[test]
+fn target_reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
+    let tally = RefCell::new(LargeTally::default());
+    let result = runner(40).run(&cases(6..=8, 0.75, 2..=10, true), |case| {
+        let inst = case.instance();
+        for w in [1.2, 2.0] {
+            let (outcome, stats, splits) = serial(&inst, w, true, CAP);
+            let (again, again_stats, _) = serial(&inst, w, true, CAP);
+            if outcome.solution() != again.solution() || stats.hl_expanded != again_stats.hl_expanded {
+                return fail(format!("w {w}: two serial runs differ"));
+            }
+            let (off, _, _) = serial(&inst, w, false, CAP);
+            let mut runs = vec![("ecbs", outcome, stats.lb)];
+            for algo in [Algo::DpEcbs, Algo::PbEcbs] {
+                let spec = SolverSpec {
+                    algo,
+                    w,
+                    threads: Some(2),
+                    target_reasoning: Some(true),
+                    alpha: (algo == Algo::PbEcbs).then_some(1),
+                    ..SolverSpec::default()
+                };
+                let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(CAP));
+                runs.push((algo.name(), r.outcome, r.stats.lb));
+            }
+            for (what, outcome, lb) in &runs {
+                if off.solution().is_some() && matches!(outcome, Outcome::Infeasible(_)) {
+                    return fail(format!("{what} w {w}: Infeasible, but ECBS without the reasoning solves it"));
+                }
+                match outcome {
+                    // no OPT at this size: the bound against the run's own LB
+                    Outcome::Solved(_) => {
+                        let Some(lb) = *lb else { return fail(format!("{what} w {w}: solved without a lower bound")) };
+                        check(&inst, what, w, outcome, Some(lb), Some(lb))?
+                    }
+                    Outcome::Infeasible(_) | Outcome::ResourceLimit(Limit::Expansions) => {}
+                    other => return fail(format!("{what} w {w}: unexpected outcome {other:?}")),
+                }
+                let mut t = tally.borrow_mut();
+                t.runs += 1;
+                t.solved += u64::from(outcome.solution().is_some());
+            }
+            let mut t = tally.borrow_mut();
+            t.serial_runs += 1;
+            t.off_solved += u64::from(off.solution().is_some());
+            t.target_splits += splits;
+        }
+        Ok(())
+    });
+    let t = tally.into_inner();
+    eprintln!("target reasoning, larger grids: {t:#?}");
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
+    assert!(t.target_splits > 0, "target reasoning never fired: {t:?}");
 }
