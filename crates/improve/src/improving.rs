@@ -2,7 +2,7 @@
 //! solution, within the run's budget, reusing the search's distance tables when it
 //! hands them over; and [`estimated_bytes`], what the improvement holds.
 
-use crate::replan::{DEFAULT_GROUP, Limits, Replanning, SEARCH_EXPANSIONS, Setting, cost, improve};
+use crate::replan::{DEFAULT_GROUP, Limits, Neighbourhoods, Replanning, SEARCH_EXPANSIONS, Setting, cost, improve};
 use crate::reserve::DENSE_STATES;
 use crate::sipp::NODES_PER_EXPANSION;
 use lowlevel::{DistTable, build_all, table_bytes};
@@ -74,18 +74,27 @@ pub struct ImproveConfig {
     /// result depends on it but not on the threads' timing.
     pub threads: usize,
     pub seed: u64,
+    /// How the groups are picked.
+    pub rule: Neighbourhoods,
 }
 
 impl ImproveConfig {
-    /// Its group size, thread count and seed.
+    /// Its group size, thread count, seed and rule.
     pub fn replanning(&self) -> Replanning {
-        Replanning { group: self.group, threads: self.threads, seed: self.seed }
+        Replanning { group: self.group, threads: self.threads, seed: self.seed, rule: self.rule }
     }
 }
 
 impl Default for ImproveConfig {
     fn default() -> Self {
-        ImproveConfig { time: Duration::from_secs(1), max_tries: None, group: DEFAULT_GROUP, threads: 1, seed: 0 }
+        ImproveConfig {
+            time: Duration::from_secs(1),
+            max_tries: None,
+            group: DEFAULT_GROUP,
+            threads: 1,
+            seed: 0,
+            rule: Neighbourhoods::default(),
+        }
     }
 }
 
@@ -278,9 +287,13 @@ mod tests {
         // no time and no attempts: nothing runs
         let r = improving(sol.clone(), None).solve(&inst, &Budget::unlimited());
         assert_eq!((r.stats.soc, r.stats.improve.is_none()), (Some(9), true));
-        // one attempt: the most delayed agent alone
+        // one attempt: the least delayed agent alone (agent 1, two waits)
         let r = improving(sol.clone(), Some(1)).solve(&inst, &Budget::unlimited());
-        assert_eq!((r.stats.soc, r.stats.improve.as_ref().map(|f| f.tried)), (Some(6), Some(1)));
+        assert_eq!((r.stats.soc, r.stats.improve.as_ref().map(|f| f.tried)), (Some(7), Some(1)));
+        // the rule before: the most delayed first (agent 0, a detour of 3)
+        let mut toss = improving(sol.clone(), Some(1));
+        toss.config.rule = Neighbourhoods::Toss;
+        assert_eq!(toss.solve(&inst, &Budget::unlimited()).stats.soc, Some(6));
         // a deadline already past: no attempt, the plan as it was
         let past = Budget { deadline: Some(Instant::now()), ..Budget::default() };
         let r = improving(sol.clone(), Some(10)).solve(&inst, &past);
@@ -288,7 +301,7 @@ mod tests {
         // a time too large for the clock: the attempt limit still holds
         let mut huge = improving(sol.clone(), Some(1));
         huge.config.time = Duration::MAX;
-        assert_eq!(huge.solve(&inst, &Budget::unlimited()).stats.soc, Some(6));
+        assert_eq!(huge.solve(&inst, &Budget::unlimited()).stats.soc, Some(7));
         // a memory cap its tables would not fit under: skipped
         let r = improving(sol.clone(), Some(10)).solve(&inst, &Budget::unlimited().with_memory(1 << 20));
         assert!(r.stats.improve.is_none() && r.stats.soc == Some(9));

@@ -6,22 +6,28 @@
 //! valid after every step and its SOC never rises, so a bound `SOC <= w * LB` proven by
 //! the search still holds.
 //!
-//! First every delayed agent is tried alone, most delayed first. Then, until the limits
-//! or until many groups in a row lowered nothing ([`STALE_TRIES_PER_AGENT`]), groups: a
-//! delayed agent, picked at random, with (by a coin toss) the agents standing on one of
-//! its shortest paths when it would pass, planned in a random order, or the agents that
-//! cross its goal after it could be there, planned after it.
+//! First every delayed agent is tried alone (the least delayed first with the rule
+//! [`Neighbourhoods::Adaptive`], the most delayed first with [`Neighbourhoods::Toss`]).
+//! Then, until the limits or until many groups in a row lowered nothing
+//! ([`STALE_TRIES_PER_AGENT`]), groups round a delayed agent picked at random: by the
+//! adaptive choice (`adapt`) among MAPF-LNS's neighbourhoods ([`Generator`]), or by a
+//! coin toss between the agents standing on one of its shortest paths when it would
+//! pass and the agents that cross its goal after it could be there. A group is planned
+//! in a random order (the crossers of a goal after its agent).
 //!
 //! On more than one thread the groups are replanned in rounds (the `round` module):
 //! disjoint groups in parallel against the plan as the round began, committed in order.
 
+use crate::adapt::Roulette;
+use crate::neighbours::{self, Generator, Pool, blockers, passers};
 use crate::reserve::Reservations;
 use crate::round::{Fate, Round, tally};
 use lowlevel::DistTable;
 use mapf_core::generate::below;
-use mapf_core::{Budget, Cell, Grid, ImproveFigures};
+use mapf_core::{Budget, Cell, GeneratorFigures, Grid, ImproveFigures};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
+use serde::{Deserialize, Serialize};
 
 /// Expansions (safe intervals) one replanning search may spend: cheaper paths for single
 /// agents mostly need long searches.
@@ -82,7 +88,43 @@ pub struct Replanning {
     /// `round` module).
     pub threads: usize,
     pub seed: u64,
+    /// How the groups are picked.
+    pub rule: Neighbourhoods,
 }
+
+/// How the replanning loop picks its groups ([`Replanning::rule`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Neighbourhoods {
+    /// A coin toss between the agents in a delayed agent's way and those that cross its
+    /// goal ([`Generator::Blockers`], [`Generator::Passers`]), after the single agents
+    /// most delayed first.
+    Toss,
+    /// MAPF-LNS's adaptive choice (ALNS) among every [`Generator`], by the SOC each
+    /// one's groups removed, after the single agents least delayed first.
+    #[default]
+    Adaptive,
+}
+
+impl Neighbourhoods {
+    pub const ALL: [Neighbourhoods; 2] = [Neighbourhoods::Toss, Neighbourhoods::Adaptive];
+
+    /// The name on command lines, in experiment files and records (as serde writes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Neighbourhoods::Toss => "toss",
+            Neighbourhoods::Adaptive => "adaptive",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Neighbourhoods> {
+        Neighbourhoods::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
+/// The reaction factor of the adaptive choice's weights (`adapt`): how far a weight
+/// moves towards each new gain.
+pub const REACTION: f64 = 0.05;
 
 /// Improves `paths`, a valid plan whose paths end on their final arrival (trimmed), in
 /// place. Returns what it did; `soc_before` is the plan's SOC as given.
@@ -104,7 +146,7 @@ pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits:
 }
 
 fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
-    let Replanning { group, threads, seed } = how;
+    let Replanning { group, threads, seed, .. } = how;
     let n = paths.len();
     // Room for paths up to twice the longest one in the dense part.
     let longest = paths.iter().map(|p| p.len()).max().unwrap_or(0);
@@ -118,6 +160,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
         ..ImproveFigures::default()
     };
     let lb: Vec<u64> = (0..n).map(|a| s.dist[a].get(s.starts[a]) as u64).collect();
+    report.sum_dist = lb.iter().sum();
     let mut round = Round::new(table, threads);
     let per_round = round.size();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -125,6 +168,11 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
 
     let mut order = delayed(paths);
     order.sort_by_key(|&a| (std::cmp::Reverse(cost(&paths[a]) - lb[a]), a));
+    if how.rule == Neighbourhoods::Adaptive {
+        // The least delayed first: their searches are the cheapest (a search explores
+        // every state below its limit), so the SOC falls soonest.
+        order.reverse();
+    }
     for chunk in order.chunks(per_round) {
         let room = limits.room(report.tried);
         if room == 0 {
@@ -141,6 +189,13 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
     // settled and the improvement ends before its limits.
     let (mut stale, stale_after) = (0u64, STALE_TRIES_PER_AGENT * n as u64 + 1000);
     let mut taken: Vec<usize> = Vec::with_capacity(per_round * group);
+    let mut wheel = Roulette::new(Generator::ALL.len(), REACTION);
+    let mut figures: Vec<GeneratorFigures> = Generator::ALL
+        .iter()
+        .map(|g| GeneratorFigures { name: g.name().to_string(), ..GeneratorFigures::default() })
+        .collect();
+    // Per group of a round: its generator and its members' old costs summed.
+    let mut arms: Vec<(usize, u64)> = Vec::with_capacity(per_round);
     'groups: while group > 1 && stale < stale_after {
         let candidates = delayed(paths);
         if candidates.is_empty() {
@@ -156,6 +211,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
             // Groups of one round share no agent.
             round.groups.clear();
             taken.clear();
+            arms.clear();
             for _ in 0..room {
                 let a = candidates[below(&mut rng, candidates.len())];
                 if taken.contains(&a) {
@@ -163,13 +219,24 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
                 }
                 let mut members = vec![a];
                 let table = round.table();
-                // The agent first, then those who pass its goal after it could be there.
-                let first = if below(&mut rng, 2) == 0 && passers(s, a, table, group, &taken, &mut members) {
-                    1
-                } else {
-                    members.truncate(1);
-                    blockers(s, a, table, &mut rng, group, &taken, &mut members);
-                    0
+                let first = match how.rule {
+                    Neighbourhoods::Toss => {
+                        // The agent first, then those who pass its goal after it could be there.
+                        if below(&mut rng, 2) == 0 && passers(s, a, table, group, &taken, &mut members) {
+                            1
+                        } else {
+                            members.truncate(1);
+                            blockers(s, a, table, &mut rng, group, &taken, &mut members);
+                            0
+                        }
+                    }
+                    Neighbourhoods::Adaptive => {
+                        let arm = wheel.pick(&mut rng);
+                        let pool = Pool { s, table, paths, delayed: &candidates, taken: &taken };
+                        let first = neighbours::collect(Generator::ALL[arm], &pool, &mut rng, group, &mut members);
+                        arms.push((arm, members.iter().map(|&m| cost(&paths[m])).sum()));
+                        first
+                    }
                 };
                 for i in (first + 1..members.len()).rev() {
                     members.swap(i, first + below(&mut rng, i + 1 - first));
@@ -179,87 +246,39 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
             }
             batch += room;
             report.tried += round.groups.len() as u64;
-            for fate in round.run(s, paths, &lb) {
+            let fates = round.run(s, paths, &lb);
+            for (i, &fate) in fates.iter().enumerate() {
                 tally(&mut report, fate);
                 if fate == Fate::Kept {
                     stale = 0;
                 } else {
                     stale += 1;
                 }
+                if let Some(&(arm, old)) = arms.get(i) {
+                    let gain = if fate == Fate::Kept {
+                        old - round.groups[i].iter().map(|&m| cost(&paths[m])).sum::<u64>()
+                    } else {
+                        0
+                    };
+                    // per agent replanned: a large group costs more than a small one
+                    wheel.reward(arm, gain as f64 / round.groups[i].len() as f64);
+                    let f = &mut figures[arm];
+                    f.tried += 1;
+                    f.kept += u64::from(fate == Fate::Kept);
+                    f.gain += gain;
+                }
             }
         }
+    }
+    if how.rule == Neighbourhoods::Adaptive {
+        report.generators = figures;
     }
     report.expanded = round.expanded();
     report
 }
 
-/// Adds to `members` (up to `size`) the agents found on one of `a`'s shortest paths
-/// from its start (a random one), at the times `a` would be there or one step later,
-/// leaving out those in `taken`.
-fn blockers(
-    s: Setting<'_>,
-    a: usize,
-    table: &Reservations,
-    rng: &mut ChaCha8Rng,
-    size: usize,
-    taken: &[usize],
-    members: &mut Vec<usize>,
-) {
-    let (goal, dist) = (s.goals[a], &s.dist[a]);
-    let (mut c, mut t) = (s.starts[a], 0u32);
-    let mut closer = Vec::with_capacity(4);
-    while members.len() < size {
-        for dt in 0..2 {
-            if let Some(x) = table.occupant(c, t + dt)
-                && members.len() < size
-                && !members.contains(&(x as usize))
-                && !taken.contains(&(x as usize))
-            {
-                members.push(x as usize);
-            }
-        }
-        if c == goal {
-            break;
-        }
-        let d = dist.get(c);
-        closer.clear();
-        closer.extend(s.grid.neighbors(c).filter(|&m| dist.get(m) < d));
-        c = closer[below(rng, closer.len())];
-        t += 1;
-    }
-}
-
-/// Adds to `members` (up to `size`) the agents other than `a` that stand on `a`'s goal
-/// at or after the time `a` could first be there, the latest first, leaving out those
-/// in `taken`.
-/// Returns whether it found any.
-fn passers(
-    s: Setting<'_>,
-    a: usize,
-    table: &Reservations,
-    size: usize,
-    taken: &[usize],
-    members: &mut Vec<usize>,
-) -> bool {
-    let goal = s.goals[a];
-    let Some(last) = table.last_pass(goal) else { return false };
-    // The latest first: only with those out of the way can `a` arrive any earlier.
-    for t in (s.dist[a].get(s.starts[a])..=last).rev() {
-        if members.len() >= size {
-            break;
-        }
-        if let Some(x) = table.occupant(goal, t).map(|x| x as usize)
-            && !members.contains(&x)
-            && !taken.contains(&x)
-        {
-            members.push(x);
-        }
-    }
-    members.len() > 1
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::reserve::Safe;
     use mapf_core::{Instance, Solution};
@@ -269,7 +288,7 @@ mod tests {
     /// with the space-time A* (`astar`; those that find no path within a generous limit are left
     /// out), each after waiting a random while at its start so that there is something to
     /// improve.
-    fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
+    pub(crate) fn random_plan(side: u32, agents: usize, seed: u64) -> (Instance, Vec<Vec<Cell>>) {
         use mapf_core::generate::{random_agents, random_map};
         let grid = random_map(side, side, 0.2, seed).unwrap();
         let (starts, goals) = random_agents(&grid, agents, seed).unwrap();
@@ -297,40 +316,6 @@ mod tests {
     }
 
     #[test]
-    fn passers_of_a_goal_come_latest_first() {
-        // Agent 0 waits at (0,0) until agents 1 and 2 have crossed its goal (2,0), at
-        // t = 2 and t = 3, and arrives at t = 5 (distance 2).
-        let grid = Arc::new(Grid::from_ascii(".....\n....."));
-        let c = |x, y| grid.cell_at(x, y).unwrap();
-        let plan = [
-            vec![c(0, 0), c(0, 0), c(0, 0), c(0, 0), c(1, 0), c(2, 0)],
-            vec![c(4, 0), c(3, 0), c(2, 0), c(1, 0), c(1, 1)],
-            vec![c(4, 1), c(3, 1), c(3, 0), c(2, 0), c(2, 1)],
-        ];
-        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
-        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
-        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
-        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.to_vec())).is_empty());
-        let mut table = Reservations::new(grid.num_cells(), 8);
-        for (a, p) in plan.iter().enumerate() {
-            table.insert(a as u32, p);
-        }
-        let dist = lowlevel::build_all(&grid, &inst.goals);
-        let s = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
-        let found = |size: usize, taken: &[usize]| {
-            let mut members = vec![0];
-            let any = passers(s, 0, &table, size, taken, &mut members);
-            (any, members)
-        };
-        assert_eq!(found(8, &[]), (true, vec![0, 2, 1]));
-        assert_eq!(found(2, &[]), (true, vec![0, 2]));
-        assert_eq!(found(8, &[2]), (true, vec![0, 1]), "a member of another group of the round");
-        assert_eq!(found(8, &[1, 2]), (false, vec![0]));
-        let mut members = vec![1];
-        assert!(!passers(s, 1, &table, 8, &[], &mut members), "nobody crosses (1,1)");
-    }
-
-    #[test]
     fn parallel_rounds_keep_plans_valid_and_repeat_exactly() {
         let mut clashes = 0;
         for seed in 0..6 {
@@ -342,17 +327,17 @@ mod tests {
             let dist = lowlevel::build_all(&inst.grid, &inst.goals);
             let setting = Setting { grid: &inst.grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
             let limits = Limits { max_tries: Some(300), ..Limits::default() };
-            for threads in [1, 2, 3] {
+            for (threads, rule) in [1, 2, 3].into_iter().flat_map(|t| Neighbourhoods::ALL.map(|r| (t, r))) {
                 let run = || {
                     let mut paths = plan.clone();
-                    let figures = improve(setting, &mut paths, Replanning { group: 4, threads, seed }, &limits);
+                    let figures = improve(setting, &mut paths, Replanning { group: 4, threads, seed, rule }, &limits);
                     (paths, figures)
                 };
                 let (paths, figures) = run();
                 let (again, _) = run();
-                assert_eq!(paths, again, "seed {seed}, {threads} threads: two runs differ");
+                assert_eq!(paths, again, "seed {seed}, {threads} threads, {rule:?}: two runs differ");
                 let violations = mapf_core::validate::validate(&inst, &Solution::new(paths.clone()));
-                assert!(violations.is_empty(), "seed {seed}, {threads} threads: {violations:?}");
+                assert!(violations.is_empty(), "seed {seed}, {threads} threads, {rule:?}: {violations:?}");
                 let after: u64 = paths.iter().map(|p| cost(p)).sum();
                 assert!(after < before, "seed {seed}, {threads} threads, {n} agents: SOC {before} -> {after}");
                 assert_eq!((figures.soc_before, figures.threads), (before, threads as u64));
@@ -366,5 +351,50 @@ mod tests {
         // Groups of one round meet often enough on these maps for the commit check to
         // have refused some: the test sees it work.
         assert!(clashes > 0, "no group clashed with another of its round");
+    }
+
+    #[test]
+    fn every_commit_keeps_the_plan_valid_and_never_raises_the_soc() {
+        // On one thread a run limited to k attempts is the first k attempts of a longer
+        // one, so the plans after 0, 3, 6, ... attempts are the plans after each commit
+        // in turn: each must be valid, and the SOC may only fall.
+        for seed in 0..4 {
+            let (inst, plan) = random_plan(12, 36, seed + 10);
+            let dist = lowlevel::build_all(&inst.grid, &inst.goals);
+            let setting = Setting { grid: &inst.grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+            for (rule, threads, group) in [
+                (Neighbourhoods::Adaptive, 1, 8),
+                (Neighbourhoods::Adaptive, 1, 24),
+                (Neighbourhoods::Adaptive, 2, 16),
+                (Neighbourhoods::Toss, 1, 8),
+            ] {
+                let how = Replanning { group, threads, seed, rule };
+                let mut last = plan.iter().map(|p| cost(p)).sum::<u64>();
+                let start = last;
+                for tries in (0..=240).step_by(3) {
+                    let mut paths = plan.clone();
+                    let limits = Limits { max_tries: Some(tries), ..Limits::default() };
+                    let figures = improve(setting, &mut paths, how, &limits);
+                    let violations = mapf_core::validate::validate(&inst, &Solution::new(paths.clone()));
+                    assert!(violations.is_empty(), "seed {seed}, {how:?}, {tries} tries: {violations:?}");
+                    let soc: u64 = paths.iter().map(|p| cost(p)).sum();
+                    assert!(soc <= start, "seed {seed}, {how:?}, {tries} tries: {start} -> {soc}");
+                    if threads == 1 {
+                        assert!(soc <= last, "seed {seed}, {how:?}: {last} -> {soc} at {tries} tries");
+                    }
+                    assert_eq!(
+                        figures.sum_dist,
+                        (0..inst.num_agents()).map(|a| dist[a].get(inst.starts[a]) as u64).sum::<u64>()
+                    );
+                    if rule == Neighbourhoods::Adaptive && figures.tried > 0 {
+                        let groups: u64 = figures.generators.iter().map(|g| g.tried).sum();
+                        let kept: u64 = figures.generators.iter().map(|g| g.kept).sum();
+                        assert!(groups <= figures.tried && kept <= figures.kept, "{figures:?}");
+                    }
+                    last = soc;
+                }
+                assert!(last < start, "seed {seed}, {how:?}: nothing improved");
+            }
+        }
     }
 }

@@ -22,8 +22,8 @@ pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
 pub use solution::{Path, Solution, arrival_time, position};
 pub use solver::{
-    AutoChoice, Budget, Handoff, HandoffSlot, ImproveFigures, Infeasibility, Limit, Outcome, PbFigures, PhaseTimes,
-    SolveReport, Solver, Stats, Status, Stop, ThreadStats,
+    AutoChoice, Budget, GeneratorFigures, Handoff, HandoffSlot, ImproveFigures, Infeasibility, Limit, Outcome,
+    PbFigures, PhaseTimes, SolveReport, Solver, Stats, Status, Stop, ThreadStats,
 };
 
 /// `1 agent`, `2 agents`: a count of agents in messages and names.

@@ -7,7 +7,7 @@ use crate::dist::DistTable;
 use crate::instance::Instance;
 use crate::resident::ResidentWatch;
 use crate::solution::Solution;
-pub use crate::stats::{AutoChoice, ImproveFigures, PbFigures, PhaseTimes, Stats, ThreadStats};
+pub use crate::stats::{AutoChoice, GeneratorFigures, ImproveFigures, PbFigures, PhaseTimes, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

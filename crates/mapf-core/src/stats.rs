@@ -137,6 +137,25 @@ pub struct ImproveFigures {
     /// instead of being built again within the improvement's time.
     #[serde(default)]
     pub reused_tables: bool,
+    /// The agents' start-goal distances summed: no plan's SOC is lower, so `soc /
+    /// sum_dist` bounds how far from optimal the improved plan is (0 in figures from
+    /// before this field).
+    #[serde(default)]
+    pub sum_dist: u64,
+    /// Per neighbourhood generator of the adaptive choice (empty with the coin toss):
+    /// its groups and what they removed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub generators: Vec<GeneratorFigures>,
+}
+
+/// One neighbourhood generator's groups in an improvement ([`ImproveFigures::generators`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GeneratorFigures {
+    pub name: String,
+    /// Groups it made, how many were kept, and the SOC they removed.
+    pub tried: u64,
+    pub kept: u64,
+    pub gain: u64,
 }
 
 /// The solver `auto` picked: `solver` names it as `--algo` does.

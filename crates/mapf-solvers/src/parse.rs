@@ -4,6 +4,7 @@
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use dp_ecbs::Distribution;
+use improve::Neighbourhoods;
 use pb_ecbs::RootOrder;
 use std::time::Duration;
 
@@ -85,6 +86,12 @@ pub fn greed(s: &str) -> Result<u32, String> {
 pub fn root_order() -> impl TypedValueParser<Value = RootOrder> {
     PossibleValuesParser::new(RootOrder::ALL.map(RootOrder::name))
         .map(|s: String| RootOrder::parse(&s).expect("a possible value"))
+}
+
+/// One of [`Neighbourhoods`]' names.
+pub fn improve_rule() -> impl TypedValueParser<Value = Neighbourhoods> {
+    PossibleValuesParser::new(Neighbourhoods::ALL.map(Neighbourhoods::name))
+        .map(|s: String| Neighbourhoods::parse(&s).expect("a possible value"))
 }
 
 /// One of [`Distribution`]'s names.

@@ -8,7 +8,7 @@ use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig};
-use improve::{ImproveConfig, Improving};
+use improve::{ImproveConfig, Improving, Neighbourhoods};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use serde::{Deserialize, Serialize};
@@ -138,6 +138,11 @@ pub struct SolverSpec {
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub improve_threads: Option<usize>,
+
+    /// How --improve picks the agents it replans together [default: adaptive]
+    #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::improve_rule())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_rule: Option<Neighbourhoods>,
 }
 
 fn default_w() -> f64 {
@@ -183,6 +188,7 @@ impl Default for SolverSpec {
             root_cap: None,
             root_order: None,
             improve_threads: None,
+            improve_rule: None,
         }
     }
 }
@@ -269,13 +275,14 @@ impl SolverSpec {
         if self.ll_greed.is_some_and(|k| k > parse::MAX_GREED) {
             return bad("--ll-greed", &format!("must be at most {}", parse::MAX_GREED));
         }
-        if let Some(n) = self.improve_threads
+        let improve_knobs = [
+            self.improve_threads.map(|n| format!("--improve-threads {n}")),
+            self.improve_rule.map(|r| format!("--improve-rule {}", r.name())),
+        ];
+        if let Some(flag) = improve_knobs.into_iter().flatten().next()
             && self.improve == 0.0
         {
-            return bad(
-                &format!("--improve-threads {n}"),
-                "there is no improvement to run it on (add --improve SECONDS)",
-            );
+            return bad(&flag, "there is no improvement to run it on (add --improve SECONDS)");
         }
         Ok(())
     }
@@ -302,6 +309,7 @@ impl SolverSpec {
             time: Duration::from_secs_f64(self.improve),
             seed: self.seed,
             threads: self.improve_threads.unwrap_or(self.threads()),
+            rule: self.improve_rule.unwrap_or_default(),
             ..ImproveConfig::default()
         };
         Ok(Box::new(Improving { inner: search, config }))
@@ -357,6 +365,9 @@ impl SolverSpec {
         let mut s = format!("w = {}", self.w);
         if self.improve > 0.0 {
             s.push_str(&format!(", --improve {}", self.improve));
+        }
+        if let Some(rule) = self.improve_rule {
+            s.push_str(&format!(", --improve-rule {}", rule.name()));
         }
         for (flag, _) in self.given().into_iter().filter(|(f, _)| !f.starts_with("--threads")) {
             s.push_str(", ");
@@ -441,6 +452,23 @@ mod tests {
         assert!(e.to_string().contains("--improve-threads 2"), "{e}");
         // serial ECBS with a parallel improvement is fine
         assert!(parse("--algo ecbs --improve 1 --improve-threads 2").unwrap().build().is_ok());
+        let e = parse("--improve-rule adaptive").unwrap().check().unwrap_err();
+        assert!(e.to_string().contains("--improve-rule adaptive"), "{e}");
+    }
+
+    #[test]
+    fn the_improvement_rule_is_one_knob_for_flags_files_and_records() {
+        for rule in Neighbourhoods::ALL {
+            let flags = parse(&format!("--improve 1 --improve-rule {}", rule.name())).unwrap();
+            let file: SolverSpec =
+                toml::from_str(&format!("improve_s = 1.0\nimprove_rule = \"{}\"", rule.name())).unwrap();
+            assert_eq!((flags.improve_rule, &file), (Some(rule), &flags));
+            let record = serde_json::to_value(&flags).unwrap();
+            assert_eq!(record["improve_rule"], serde_json::json!(rule.name()));
+            assert!(flags.options().ends_with(&format!("--improve-rule {}", rule.name())), "{}", flags.options());
+            assert!(flags.build().is_ok());
+        }
+        assert!(parse("--improve 1 --improve-rule best").is_err());
     }
 
     #[test]
