@@ -2,6 +2,8 @@
 //! search, ALNS, as MAPF-LNS uses it: Li et al. 2021, section 4.3): a roulette wheel
 //! over one weight per generator, each weight moved towards the SOC its groups remove.
 
+use crate::neighbours::Generator;
+use mapf_core::GeneratorFigures;
 use mapf_core::generate::below;
 use rand_chacha::ChaCha8Rng;
 
@@ -52,6 +54,44 @@ impl Roulette {
         for w in &mut self.weights {
             *w = w.max(floor);
         }
+    }
+}
+
+/// The adaptive choice among every [`Generator`]: the roulette, and each generator's
+/// figures for the stats.
+#[derive(Clone, Debug)]
+pub(crate) struct Choice {
+    wheel: Roulette,
+    figures: Vec<GeneratorFigures>,
+}
+
+impl Choice {
+    pub(crate) fn new(reaction: f64) -> Choice {
+        let figures = Generator::ALL
+            .iter()
+            .map(|g| GeneratorFigures { name: g.name().to_string(), ..GeneratorFigures::default() })
+            .collect();
+        Choice { wheel: Roulette::new(Generator::ALL.len(), reaction), figures }
+    }
+
+    /// The generator of the next group, as its index in [`Generator::ALL`].
+    pub(crate) fn pick(&self, rng: &mut ChaCha8Rng) -> usize {
+        self.wheel.pick(rng)
+    }
+
+    /// What became of a group of `size` agents made by generator `arm`: `gain` steps
+    /// of SOC removed (0 if it was not kept). The weight moves towards the gain per
+    /// agent replanned, as a large group costs more than a small one.
+    pub(crate) fn settle(&mut self, arm: usize, size: usize, kept: bool, gain: u64) {
+        self.wheel.reward(arm, gain as f64 / size.max(1) as f64);
+        let f = &mut self.figures[arm];
+        f.tried += 1;
+        f.kept += u64::from(kept);
+        f.gain += gain;
+    }
+
+    pub(crate) fn figures(self) -> Vec<GeneratorFigures> {
+        self.figures
     }
 }
 
@@ -106,5 +146,24 @@ mod tests {
             picks[wheel.pick(&mut rng)] += 1;
         }
         assert!(picks.iter().all(|&n| (850..1150).contains(&n)), "{picks:?}");
+    }
+
+    #[test]
+    fn the_choice_weighs_the_gain_per_agent_and_counts_the_groups() {
+        let mut choice = Choice::new(0.1);
+        // Generator 1 removes 8 steps with groups of 8, generator 2 removes 2 with groups
+        // of 1: per agent replanned, the second yields more.
+        for _ in 0..100 {
+            choice.settle(1, 8, true, 8);
+            choice.settle(2, 1, true, 2);
+            choice.settle(3, 4, false, 0);
+        }
+        let w = choice.wheel.weights();
+        assert!(w[2] > 1.9 * w[1] && w[1] > 10.0 * w[3], "{w:?}");
+        let f = choice.figures();
+        assert_eq!(f.len(), Generator::ALL.len());
+        assert_eq!((f[1].tried, f[1].kept, f[1].gain), (100, 100, 800));
+        assert_eq!((f[3].tried, f[3].kept, f[3].gain), (100, 0, 0));
+        assert_eq!(f[2].name, Generator::ALL[2].name());
     }
 }

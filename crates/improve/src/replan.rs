@@ -18,13 +18,13 @@
 //! On more than one thread the groups are replanned in rounds (the `round` module):
 //! disjoint groups in parallel against the plan as the round began, committed in order.
 
-use crate::adapt::Roulette;
+use crate::adapt::Choice;
 use crate::neighbours::{self, Generator, Pool, blockers, passers};
 use crate::reserve::Reservations;
 use crate::round::{Fate, Round, tally};
 use lowlevel::DistTable;
 use mapf_core::generate::below;
-use mapf_core::{Budget, Cell, GeneratorFigures, Grid, ImproveFigures};
+use mapf_core::{Budget, Cell, Grid, ImproveFigures};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -189,11 +189,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
     // settled and the improvement ends before its limits.
     let (mut stale, stale_after) = (0u64, STALE_TRIES_PER_AGENT * n as u64 + 1000);
     let mut taken: Vec<usize> = Vec::with_capacity(per_round * group);
-    let mut wheel = Roulette::new(Generator::ALL.len(), REACTION);
-    let mut figures: Vec<GeneratorFigures> = Generator::ALL
-        .iter()
-        .map(|g| GeneratorFigures { name: g.name().to_string(), ..GeneratorFigures::default() })
-        .collect();
+    let mut choice = Choice::new(REACTION);
     // Per group of a round: its generator and its members' old costs summed.
     let mut arms: Vec<(usize, u64)> = Vec::with_capacity(per_round);
     'groups: while group > 1 && stale < stale_after {
@@ -231,7 +227,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
                         }
                     }
                     Neighbourhoods::Adaptive => {
-                        let arm = wheel.pick(&mut rng);
+                        let arm = choice.pick(&mut rng);
                         let pool = Pool { s, table, paths, delayed: &candidates, taken: &taken };
                         let first = neighbours::collect(Generator::ALL[arm], &pool, &mut rng, group, &mut members);
                         arms.push((arm, members.iter().map(|&m| cost(&paths[m])).sum()));
@@ -255,23 +251,16 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
                     stale += 1;
                 }
                 if let Some(&(arm, old)) = arms.get(i) {
-                    let gain = if fate == Fate::Kept {
-                        old - round.groups[i].iter().map(|&m| cost(&paths[m])).sum::<u64>()
-                    } else {
-                        0
-                    };
-                    // per agent replanned: a large group costs more than a small one
-                    wheel.reward(arm, gain as f64 / round.groups[i].len() as f64);
-                    let f = &mut figures[arm];
-                    f.tried += 1;
-                    f.kept += u64::from(fate == Fate::Kept);
-                    f.gain += gain;
+                    let members = &round.groups[i];
+                    let kept = fate == Fate::Kept;
+                    let gain = if kept { old - members.iter().map(|&m| cost(&paths[m])).sum::<u64>() } else { 0 };
+                    choice.settle(arm, members.len(), kept, gain);
                 }
             }
         }
     }
     if how.rule == Neighbourhoods::Adaptive {
-        report.generators = figures;
+        report.generators = choice.figures();
     }
     report.expanded = round.expanded();
     report
