@@ -144,8 +144,14 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
         let cut = if signal.is_some() { " (interrupted)" } else { "" };
+        // How far from optimal it can be at most: no plan costs less than the distances.
+        let ratio = if imp.sum_dist > 0 {
+            format!(" ({:.4} x the sum of distances)", soc as f64 / imp.sum_dist as f64)
+        } else {
+            String::new()
+        };
         say(format!(
-            "improved: SOC {} -> {soc} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed}){cut}",
+            "improved: SOC {} -> {soc}{ratio} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed}){cut}",
             imp.soc_before,
             ms / 1e3,
             imp.threads,

@@ -119,7 +119,7 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     let (plain, improved, stats) = (dir.join("plain.txt"), dir.join("improved.txt"), dir.join("stats.json"));
     mapf(&["solve", "-q", "-o", &s(&plain)]).expect(0, &[]);
     let run = mapf(&["solve", "--improve", "0.5", "-o", &s(&improved), "--stats", &s(&stats)]);
-    run.expect(0, &["improved: SOC "]);
+    run.expect(0, &["improved: SOC ", " x the sum of distances) in "]);
     mapf(&["validate", "--solution", &s(&improved)]).expect(0, &["valid: 100 agents"]);
     let soc = |p: &Path| -> u64 {
         let text = std::fs::read_to_string(p).unwrap();
@@ -128,6 +128,9 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(json["stats"]["improve"]["soc_before"].as_u64(), Some(soc(&plain)), "{json}");
     assert_eq!(json["stats"]["soc"].as_u64(), Some(soc(&improved)), "{json}");
+    let sum_dist = json["stats"]["improve"]["sum_dist"].as_u64().unwrap();
+    assert!(sum_dist > 0 && sum_dist <= soc(&improved), "{json}");
+    assert!(json["stats"]["improve"]["generators"].as_array().is_some_and(|g| g.len() == 6), "{json}");
     // ECBS leaves room on this instance (SOC/LB about 1.1): half a second finds some.
     assert!(soc(&improved) < soc(&plain), "{} -> {}", soc(&plain), soc(&improved));
     assert!(json["stats"]["phase_ms"]["improve"].as_f64().unwrap() <= 1000.0, "{json}");
