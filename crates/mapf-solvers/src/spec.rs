@@ -143,6 +143,11 @@ pub struct SolverSpec {
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::improve_rule())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub improve_rule: Option<Neighbourhoods>,
+
+    /// The most agents --improve replans together [default: 8]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_group: Option<usize>,
 }
 
 fn default_w() -> f64 {
@@ -189,6 +194,7 @@ impl Default for SolverSpec {
             root_order: None,
             improve_threads: None,
             improve_rule: None,
+            improve_group: None,
         }
     }
 }
@@ -261,8 +267,8 @@ impl SolverSpec {
             return bad(&format!("--improve {}", self.improve), "must be a finite number of seconds >= 0");
         }
         let zero = |v: Option<usize>| v == Some(0);
-        if zero(self.threads) || zero(self.alpha) || zero(self.root_batch) || zero(self.improve_threads) {
-            return bad("threads, alpha, root-batch, improve-threads", "must be at least 1");
+        if [self.threads, self.alpha, self.root_batch, self.improve_threads, self.improve_group].into_iter().any(zero) {
+            return bad("threads, alpha, root-batch, improve-threads, improve-group", "must be at least 1");
         }
         for (flag, n) in [("threads", self.threads), ("improve-threads", self.improve_threads)] {
             if let Some(n) = n.filter(|&n| n > MAX_THREADS) {
@@ -278,6 +284,7 @@ impl SolverSpec {
         let improve_knobs = [
             self.improve_threads.map(|n| format!("--improve-threads {n}")),
             self.improve_rule.map(|r| format!("--improve-rule {}", r.name())),
+            self.improve_group.map(|n| format!("--improve-group {n}")),
         ];
         if let Some(flag) = improve_knobs.into_iter().flatten().next()
             && self.improve == 0.0
@@ -310,6 +317,7 @@ impl SolverSpec {
             seed: self.seed,
             threads: self.improve_threads.unwrap_or(self.threads()),
             rule: self.improve_rule.unwrap_or_default(),
+            group: self.improve_group.unwrap_or(improve::replan::DEFAULT_GROUP),
             ..ImproveConfig::default()
         };
         Ok(Box::new(Improving { inner: search, config }))
@@ -368,6 +376,9 @@ impl SolverSpec {
         }
         if let Some(rule) = self.improve_rule {
             s.push_str(&format!(", --improve-rule {}", rule.name()));
+        }
+        if let Some(n) = self.improve_group {
+            s.push_str(&format!(", --improve-group {n}"));
         }
         for (flag, _) in self.given().into_iter().filter(|(f, _)| !f.starts_with("--threads")) {
             s.push_str(", ");
@@ -454,6 +465,14 @@ mod tests {
         assert!(parse("--algo ecbs --improve 1 --improve-threads 2").unwrap().build().is_ok());
         let e = parse("--improve-rule adaptive").unwrap().check().unwrap_err();
         assert!(e.to_string().contains("--improve-rule adaptive"), "{e}");
+        let e = parse("--improve-group 16").unwrap().check().unwrap_err();
+        assert!(e.to_string().contains("--improve-group 16"), "{e}");
+        assert!(parse("--improve 1 --improve-group 0").is_err());
+        let group: SolverSpec = toml::from_str("improve_s = 1.0\nimprove_group = 0").unwrap();
+        assert!(group.check().is_err(), "a group of none");
+        let group = parse("--improve 1 --improve-group 16").unwrap();
+        assert_eq!(serde_json::to_value(&group).unwrap()["improve_group"], serde_json::json!(16));
+        assert!(group.options().ends_with("--improve-group 16") && group.build().is_ok());
     }
 
     #[test]
