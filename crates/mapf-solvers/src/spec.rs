@@ -8,7 +8,7 @@ use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::{Ecbs, EcbsConfig, Reasoning};
-use improve::{ImproveConfig, Improving};
+use improve::{ImproveConfig, Improving, Neighbourhoods};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
 use serde::{Deserialize, Serialize};
@@ -143,6 +143,16 @@ pub struct SolverSpec {
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub improve_threads: Option<usize>,
+
+    /// How --improve picks the agents it replans together [default: adaptive]
+    #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::improve_rule())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_rule: Option<Neighbourhoods>,
+
+    /// The most agents --improve replans together [default: 8]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improve_group: Option<usize>,
 }
 
 fn default_w() -> f64 {
@@ -189,6 +199,8 @@ impl Default for SolverSpec {
             root_cap: None,
             root_order: None,
             improve_threads: None,
+            improve_rule: None,
+            improve_group: None,
         }
     }
 }
@@ -262,8 +274,8 @@ impl SolverSpec {
             return bad(&format!("--improve {}", self.improve), "must be a finite number of seconds >= 0");
         }
         let zero = |v: Option<usize>| v == Some(0);
-        if zero(self.threads) || zero(self.alpha) || zero(self.root_batch) || zero(self.improve_threads) {
-            return bad("threads, alpha, root-batch, improve-threads", "must be at least 1");
+        if [self.threads, self.alpha, self.root_batch, self.improve_threads, self.improve_group].into_iter().any(zero) {
+            return bad("threads, alpha, root-batch, improve-threads, improve-group", "must be at least 1");
         }
         for (flag, n) in [("threads", self.threads), ("improve-threads", self.improve_threads)] {
             if let Some(n) = n.filter(|&n| n > MAX_THREADS) {
@@ -276,13 +288,15 @@ impl SolverSpec {
         if self.ll_greed.is_some_and(|k| k > parse::MAX_GREED) {
             return bad("--ll-greed", &format!("must be at most {}", parse::MAX_GREED));
         }
-        if let Some(n) = self.improve_threads
+        let improve_knobs = [
+            self.improve_threads.map(|n| format!("--improve-threads {n}")),
+            self.improve_rule.map(|r| format!("--improve-rule {}", r.name())),
+            self.improve_group.map(|n| format!("--improve-group {n}")),
+        ];
+        if let Some(flag) = improve_knobs.into_iter().flatten().next()
             && self.improve == 0.0
         {
-            return bad(
-                &format!("--improve-threads {n}"),
-                "there is no improvement to run it on (add --improve SECONDS)",
-            );
+            return bad(&flag, "there is no improvement to run it on (add --improve SECONDS)");
         }
         Ok(())
     }
@@ -309,6 +323,8 @@ impl SolverSpec {
             time: Duration::from_secs_f64(self.improve),
             seed: self.seed,
             threads: self.improve_threads.unwrap_or(self.threads()),
+            rule: self.improve_rule.unwrap_or_default(),
+            group: self.improve_group.unwrap_or(improve::replan::DEFAULT_GROUP),
             ..ImproveConfig::default()
         };
         Ok(Box::new(Improving { inner: search, config }))
@@ -365,6 +381,12 @@ impl SolverSpec {
         let mut s = format!("w = {}", self.w);
         if self.improve > 0.0 {
             s.push_str(&format!(", --improve {}", self.improve));
+        }
+        if let Some(rule) = self.improve_rule {
+            s.push_str(&format!(", --improve-rule {}", rule.name()));
+        }
+        if let Some(n) = self.improve_group {
+            s.push_str(&format!(", --improve-group {n}"));
         }
         for (flag, _) in self.given().into_iter().filter(|(f, _)| !f.starts_with("--threads")) {
             s.push_str(", ");
@@ -458,6 +480,31 @@ mod tests {
         assert!(e.to_string().contains("--improve-threads 2"), "{e}");
         // serial ECBS with a parallel improvement is fine
         assert!(parse("--algo ecbs --improve 1 --improve-threads 2").unwrap().build().is_ok());
+        let e = parse("--improve-rule adaptive").unwrap().check().unwrap_err();
+        assert!(e.to_string().contains("--improve-rule adaptive"), "{e}");
+        let e = parse("--improve-group 16").unwrap().check().unwrap_err();
+        assert!(e.to_string().contains("--improve-group 16"), "{e}");
+        assert!(parse("--improve 1 --improve-group 0").is_err());
+        let group: SolverSpec = toml::from_str("improve_s = 1.0\nimprove_group = 0").unwrap();
+        assert!(group.check().is_err(), "a group of none");
+        let group = parse("--improve 1 --improve-group 16").unwrap();
+        assert_eq!(serde_json::to_value(&group).unwrap()["improve_group"], serde_json::json!(16));
+        assert!(group.options().ends_with("--improve-group 16") && group.build().is_ok());
+    }
+
+    #[test]
+    fn the_improvement_rule_is_one_knob_for_flags_files_and_records() {
+        for rule in Neighbourhoods::ALL {
+            let flags = parse(&format!("--improve 1 --improve-rule {}", rule.name())).unwrap();
+            let file: SolverSpec =
+                toml::from_str(&format!("improve_s = 1.0\nimprove_rule = \"{}\"", rule.name())).unwrap();
+            assert_eq!((flags.improve_rule, &file), (Some(rule), &flags));
+            let record = serde_json::to_value(&flags).unwrap();
+            assert_eq!(record["improve_rule"], serde_json::json!(rule.name()));
+            assert!(flags.options().ends_with(&format!("--improve-rule {}", rule.name())), "{}", flags.options());
+            assert!(flags.build().is_ok());
+        }
+        assert!(parse("--improve 1 --improve-rule best").is_err());
     }
 
     #[test]
