@@ -1,7 +1,7 @@
 //! Node construction and expansion (docs/design.md section 2): the root with every agent
 //! planned against the agents planned before it, the split on a conflict into two
 //! children with one new constraint each (or, with [`Reasoning`], the target split of
-//! `crate::reasoning`), incremental conflict upkeep, and bypass (Boyarski et al. 2015 in
+//! `crate::reasoning` or the corridor split of `crate::corridor`), incremental conflict upkeep, and bypass (Boyarski et al. 2015 in
 //! the bounded form of EECBS).
 //!
 //! An [`Expander`] owns one thread's scratch space (focal search, constraint set, CAT),
@@ -9,10 +9,12 @@
 
 use crate::bypass::{self, Admission};
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
+use crate::corridor;
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use crate::reasoning::{self, Reasoning};
 use lowlevel::{
-    Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat, build_all, threshold_of,
+    Arrival, ArrivalQuery, Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat,
+    build_all, threshold_of,
 };
 use mapf_core::{Budget, Cell, Handoff, Instance, Stop};
 use std::sync::Arc;
@@ -84,6 +86,8 @@ pub struct ExpandCounters {
     pub bypasses: u64,
     /// Splits made by target reasoning ([`Reasoning::target`]).
     pub target_splits: u64,
+    /// Splits made by corridor reasoning ([`Reasoning::corridor`]).
+    pub corridor_splits: u64,
 }
 
 /// The scratch space of one low-level search: the search, its constraints and the CAT
@@ -157,6 +161,8 @@ pub struct Expander {
     pub choice: ConflictChoice,
     /// How a split is made (default: none of the reasoning, plain ECBS's split).
     pub reasoning: Reasoning,
+    /// The earliest-arrival search of corridor reasoning.
+    arrival: Arrival,
 }
 
 impl Expander {
@@ -164,7 +170,7 @@ impl Expander {
     /// table and its low-level search. The memory budget counts them with the distance
     /// tables and the nodes.
     pub fn scratch_bytes(&self) -> u64 {
-        (self.main.bytes() + self.second.as_ref().map_or(0, |(_, s)| s.bytes())) as u64
+        (self.main.bytes() + self.second.as_ref().map_or(0, |(_, s)| s.bytes()) + self.arrival.bytes()) as u64
     }
 
     /// What this expander holds for the memory budget besides nodes: the shared distance
@@ -190,6 +196,7 @@ impl Expander {
             counters: ExpandCounters::default(),
             choice: ConflictChoice::Earliest,
             reasoning: Reasoning::default(),
+            arrival: Arrival::new(),
         }
     }
 
@@ -273,6 +280,38 @@ impl Expander {
         Ok(HlNode::root(paths, lbs, conflicts))
     }
 
+    /// The two branches of the split of `node` on `conflict`: the target split or the
+    /// corridor split when [`Expander::reasoning`] asks for it and it applies, else the
+    /// plain one.
+    fn branches(&mut self, conflict: &Conflict, node: &HlNode) -> [(u32, Constraint); 2] {
+        if self.reasoning.target
+            && let Some(b) = reasoning::target_branches(conflict, &node.paths, self.goals())
+        {
+            self.counters.target_splits += 1;
+            return b;
+        }
+        if self.reasoning.corridor {
+            let p = &*self.problem;
+            let (cons, arrival) = (&mut self.main.cons, &mut self.arrival);
+            let inst = &p.instance;
+            // the agent whose constraints `cons` holds
+            let mut holds = None;
+            let earliest = |x: u32, target, not_from, limit| {
+                if holds != Some(x) {
+                    cons.reset(inst.goals[x as usize], node.constraints_of(x));
+                    holds = Some(x);
+                }
+                let start = inst.starts[x as usize];
+                arrival.earliest(&ArrivalQuery { grid: &inst.grid, start, target, constraints: cons, not_from, limit })
+            };
+            if let Some(b) = corridor::corridor_branches(conflict, &inst.grid, &inst.starts, &node.paths, earliest) {
+                self.counters.corridor_splits += 1;
+                return b;
+            }
+        }
+        conflict.branches()
+    }
+
     /// Splits `node` on its chosen conflict, or bypasses. `lb_min` is the current global
     /// lower bound (bypass keeps `cost <= w * lb_min`).
     ///
@@ -283,14 +322,7 @@ impl Expander {
         let conflict: Conflict = node.choose_conflict(self.choice).expect("expand needs a conflict");
         let threshold = threshold_of(self.problem.w, lb_min);
         let mut children = Vec::with_capacity(2);
-        let target = self.reasoning.target.then(|| reasoning::target_branches(&conflict, &node.paths, self.goals()));
-        let branches = match target.flatten() {
-            Some(b) => {
-                self.counters.target_splits += 1;
-                b
-            }
-            None => conflict.branches(),
-        };
+        let branches = self.branches(&conflict, &node);
         // With a second scratch, both children's searches run at once, up front.
         let mut ahead = [None, None];
         if let Some((join, second)) = self.second.as_mut() {

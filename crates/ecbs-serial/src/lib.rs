@@ -1,10 +1,12 @@
 //! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue, the expander (split, target reasoning, incremental conflicts, bypass), the shell of a run, and
+//! queue, the expander (split, target and corridor reasoning, incremental conflicts, bypass), the shell of a
+//! run, and
 //! the background freeing of large trees.
 
 pub mod bypass;
 pub mod conflict;
+pub mod corridor;
 pub mod ecbs;
 pub mod expand;
 pub mod node;

@@ -47,6 +47,9 @@ use mapf_core::Cell;
 pub struct Reasoning {
     /// Split conflicts with a resting agent by [`target_branches`].
     pub target: bool,
+    /// Split conflicts of two agents crossing a corridor by
+    /// [`crate::corridor::corridor_branches`] (after the target split, when both apply).
+    pub corridor: bool,
 }
 
 /// The target split of `conflict` among `paths` (agent `x` goes to `goals[x]`), or `None`

@@ -103,6 +103,7 @@ pub fn add_counters(stats: &mut Stats, ex: &Expander) {
     stats.hl_generated += ex.counters.generated;
     stats.bypasses += ex.counters.bypasses;
     stats.target_splits += ex.counters.target_splits;
+    stats.corridor_splits += ex.counters.corridor_splits;
 }
 
 /// The solution of a conflict-free node, trimmed.

@@ -1,8 +1,10 @@
 //! CBS constraints of one agent (docs/design.md section 2): vertex `<v, t>` and edge
-//! `<u, v, t>` (no move from u to v arriving at t), and the two of target reasoning
+//! `<u, v, t>` (no move from u to v arriving at t), the two of target reasoning
 //! (docs/design.md section 2.6): a length constraint (the final arrival at the goal is
 //! later than `t`) and a vertex constraint over the unbounded range `t..` (never on `v`
-//! from `t` on), gathered into a set the low-level search can test in O(1). A target
+//! from `t` on), and the one of corridor reasoning (section 2.7): a vertex constraint
+//! over a bounded range `<v, [lo, hi]>`, gathered into a set the low-level search can
+//! test in O(1) (a range costs a scan of the ranges on its cell, usually one). A target
 //! conflict is resolved with vertex constraints on the resting agent's goal (or, with
 //! target reasoning, a length constraint), which the search honours by accepting the
 //! goal only after the last constraint on it.
@@ -24,6 +26,9 @@ pub enum Constraint {
     /// The agent may not be on `cell` at any time `>= t`. The crossing agent's child of
     /// a target split; tested without enumerating the times.
     AvoidFrom { cell: Cell, t: u32 },
+    /// The agent may not be on `cell` at any time in `lo..=hi`. A child of a corridor
+    /// split; tested without enumerating the times.
+    Range { cell: Cell, lo: u32, hi: u32 },
 }
 
 impl Constraint {
@@ -33,6 +38,7 @@ impl Constraint {
             | Constraint::Edge { t, .. }
             | Constraint::ArriveAfter { t }
             | Constraint::AvoidFrom { t, .. } => t,
+            Constraint::Range { hi, .. } => hi,
         }
     }
 }
@@ -45,6 +51,8 @@ pub struct ConstraintSet {
     /// `cell -> t`: the agent may not be on `cell` at any time `>= t` (the smallest such
     /// `t` of the cell's [`Constraint::AvoidFrom`]s).
     avoid: HashMap<u32, u32>,
+    /// `cell -> [(lo, hi)]`: the [`Constraint::Range`]s on `cell`, disjoint and sorted.
+    ranges: HashMap<u32, Vec<(u32, u32)>>,
     /// An [`Constraint::AvoidFrom`] names the agent's own goal: it can never rest there.
     goal_avoided: bool,
     max_t: u32,
@@ -64,6 +72,7 @@ impl ConstraintSet {
         self.vertex.clear();
         self.edge.clear();
         self.avoid.clear();
+        self.ranges.clear();
         self.goal_avoided = false;
         self.max_t = 0;
         self.earliest_goal = 0;
@@ -85,20 +94,36 @@ impl ConstraintSet {
                     *from = (*from).min(t);
                     self.goal_avoided |= cell == goal;
                 }
+                Constraint::Range { cell, lo, hi } => {
+                    if lo > hi {
+                        continue;
+                    }
+                    add_range(self.ranges.entry(cell.0).or_default(), lo, hi);
+                    if cell == goal {
+                        self.earliest_goal = self.earliest_goal.max(hi + 1);
+                    }
+                }
             }
         }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.vertex.is_empty() && self.edge.is_empty() && self.avoid.is_empty() && self.earliest_goal == 0
+        self.vertex.is_empty()
+            && self.edge.is_empty()
+            && self.avoid.is_empty()
+            && self.ranges.is_empty()
+            && self.earliest_goal == 0
     }
 
-    /// Whether the agent may not be on `cell` at `t`: a vertex constraint at `t`, or an
-    /// [`Constraint::AvoidFrom`] on `cell` from `t` or earlier.
+    /// Whether the agent may not be on `cell` at `t`: a vertex constraint at `t`, an
+    /// [`Constraint::AvoidFrom`] on `cell` from `t` or earlier, or a
+    /// [`Constraint::Range`] on `cell` over `t`.
     #[inline]
     pub fn vertex_blocked(&self, cell: Cell, t: u32) -> bool {
         (!self.vertex.is_empty() && self.vertex.contains(&(cell.0, t)))
             || (!self.avoid.is_empty() && self.avoid.get(&cell.0).is_some_and(|&from| t >= from))
+            || (!self.ranges.is_empty()
+                && self.ranges.get(&cell.0).is_some_and(|r| r.iter().any(|&(lo, hi)| lo <= t && t <= hi)))
     }
 
     /// Whether the agent may end its path on its goal at all: not when it must keep off
@@ -122,6 +147,20 @@ impl ConstraintSet {
     pub fn earliest_goal_time(&self) -> u32 {
         self.earliest_goal
     }
+}
+
+/// Adds `lo..=hi` to the disjoint sorted ranges `ranges`, merging those it overlaps or
+/// touches.
+fn add_range(ranges: &mut Vec<(u32, u32)>, mut lo: u32, mut hi: u32) {
+    ranges.retain(|&(l, h)| {
+        let apart = h.saturating_add(1) < lo || hi.saturating_add(1) < l;
+        if !apart {
+            (lo, hi) = (lo.min(l), hi.max(h));
+        }
+        apart
+    });
+    let at = ranges.partition_point(|&(l, _)| l < lo);
+    ranges.insert(at, (lo, hi));
 }
 
 #[cfg(test)]
@@ -173,5 +212,42 @@ mod tests {
         assert!(s.may_rest());
         assert!(!ConstraintSet::new(goal, [Constraint::AvoidFrom { cell: goal, t: 50 }]).may_rest());
         assert!(!ConstraintSet::new(goal, [Constraint::ArriveAfter { t: 0 }]).is_empty());
+    }
+
+    #[test]
+    fn bounded_range_constraints() {
+        let goal = Cell(3);
+        let s = ConstraintSet::new(
+            goal,
+            [
+                Constraint::Range { cell: Cell(1), lo: 0, hi: 4 },
+                Constraint::Range { cell: Cell(1), lo: 9, hi: 12 },
+                Constraint::Range { cell: Cell(1), lo: 5, hi: 6 },
+                Constraint::Range { cell: Cell(2), lo: 3, hi: 3 },
+            ],
+        );
+        assert!(!s.is_empty());
+        for t in 0..=6 {
+            assert!(s.vertex_blocked(Cell(1), t), "t {t}");
+        }
+        assert!(!s.vertex_blocked(Cell(1), 7) && !s.vertex_blocked(Cell(1), 8));
+        assert!(s.vertex_blocked(Cell(1), 9) && s.vertex_blocked(Cell(1), 12));
+        assert!(!s.vertex_blocked(Cell(1), 13));
+        assert_eq!(s.ranges[&1], vec![(0, 6), (9, 12)], "touching ranges merge");
+        assert!(s.vertex_blocked(Cell(2), 3) && !s.vertex_blocked(Cell(2), 2) && !s.vertex_blocked(Cell(2), 4));
+        assert_eq!((s.max_time(), s.earliest_goal_time()), (12, 0), "no range on the goal");
+        // a range on the goal: the agent rests there only after it
+        let g = ConstraintSet::new(goal, [Constraint::Range { cell: goal, lo: 0, hi: 7 }]);
+        assert_eq!(g.earliest_goal_time(), 8);
+        assert!(g.may_rest());
+        // an empty range blocks nothing
+        let e = ConstraintSet::new(goal, [Constraint::Range { cell: Cell(1), lo: 5, hi: 4 }]);
+        assert!(!e.vertex_blocked(Cell(1), 4) && !e.vertex_blocked(Cell(1), 5));
+        let mut merged = vec![(0, 2), (5, 6), (10, 11)];
+        add_range(&mut merged, 3, 9);
+        assert_eq!(merged, vec![(0, 11)]);
+        add_range(&mut merged, 20, u32::MAX);
+        add_range(&mut merged, 15, 16);
+        assert_eq!(merged, vec![(0, 11), (15, 16), (20, u32::MAX)]);
     }
 }

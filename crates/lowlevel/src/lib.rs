@@ -1,8 +1,9 @@
 //! The low level of conflict-based search (docs/design.md sections 2 and 6): per-agent
-//! distance tables, constraint sets, the conflict-avoidance table, the space-time focal
+//! distance tables, constraint sets, the earliest arrival under them (corridor reasoning), the conflict-avoidance table, the space-time focal
 //! search, planning agents in parallel batches (PB-ECBS's root), and scratch space kept
 //! per thread of a rayon pool.
 
+pub mod arrival;
 pub mod batch;
 pub mod cat;
 pub mod constraints;
@@ -10,6 +11,7 @@ pub mod dist;
 pub mod focal;
 pub mod per_thread;
 
+pub use arrival::{Arrival, ArrivalQuery};
 pub use batch::plan_in_batches;
 pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};

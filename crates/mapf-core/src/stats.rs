@@ -35,6 +35,9 @@ pub struct Stats {
     /// Splits made by target reasoning (docs/design.md section 2.6; runs with it on only).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_splits: u64,
+    /// Splits made by corridor reasoning (docs/design.md section 2.7; runs with it on only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub corridor_splits: u64,
     pub soc: Option<u64>,
     pub makespan: Option<u64>,
     /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.

@@ -107,6 +107,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_reasoning: Option<bool>,
 
+    /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off]
+    #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corridor_reasoning: Option<bool>,
+
     /// dp-ecbs: how the threads share the search [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -182,6 +187,7 @@ impl Default for SolverSpec {
             ll_cap: None,
             ll_greed: None,
             target_reasoning: None,
+            corridor_reasoning: None,
             distribution: None,
             alpha: None,
             min_yield: None,
@@ -231,6 +237,7 @@ impl SolverSpec {
             (opt("ll-cap", self.ll_cap), EVERY),
             (opt("ll-greed", self.ll_greed), EVERY),
             (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
+            (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
             (opt("distribution", self.distribution.map(Distribution::name)), DP),
             (opt("alpha", self.alpha), PB),
             (opt("min-yield", self.min_yield), PB),
@@ -324,7 +331,10 @@ impl SolverSpec {
             bypass: self.bypass,
             ll_effort_cap: self.ll_cap.map_or(defaults.ll_effort_cap, |cap| (cap > 0).then_some(cap)),
             ll_greed: self.ll_greed.unwrap_or(defaults.ll_greed),
-            reasoning: Reasoning { target: self.target_reasoning.unwrap_or(defaults.reasoning.target) },
+            reasoning: Reasoning {
+                target: self.target_reasoning.unwrap_or(defaults.reasoning.target),
+                corridor: self.corridor_reasoning.unwrap_or(defaults.reasoning.corridor),
+            },
             ..defaults
         };
         match algo {
@@ -445,11 +455,19 @@ mod tests {
                 assert_eq!(spec.target_reasoning, Some(switch == "on"));
                 assert!(spec.options().ends_with(&format!("--target-reasoning {switch}")), "{}", spec.options());
                 assert!(spec.build().is_ok(), "{algo}");
+                let spec = parse(&format!("--algo {algo} --corridor-reasoning {switch}")).unwrap();
+                assert_eq!(spec.corridor_reasoning, Some(switch == "on"));
+                assert!(spec.options().ends_with(&format!("--corridor-reasoning {switch}")), "{}", spec.options());
+                assert!(spec.build().is_ok(), "{algo}");
             }
         }
         assert!(parse("--target-reasoning yes").is_err());
+        assert!(parse("--corridor-reasoning yes").is_err());
         let from_toml: SolverSpec = toml::from_str("algo = \"pb-ecbs\"\ntarget_reasoning = true\n").unwrap();
         assert_eq!(from_toml, parse("--algo pb-ecbs --target-reasoning on").unwrap());
+        let both: SolverSpec =
+            toml::from_str("algo = \"dp-ecbs\"\ntarget_reasoning = true\ncorridor_reasoning = true\n").unwrap();
+        assert_eq!(both, parse("--algo dp-ecbs --target-reasoning on --corridor-reasoning on").unwrap());
     }
 
     #[test]

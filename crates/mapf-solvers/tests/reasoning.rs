@@ -1,12 +1,14 @@
-//! Target reasoning (docs/design.md section 2.6) against the exact solver, in every
-//! solver of the ECBS family: on small maps built to hold corridors, dead-end pockets
-//! and goals in the way, and on random tiny maps, every plan of serial ECBS, DP-ECBS and
-//! PB-ECBS with `--target-reasoning on` is valid with `LB <= OPT`, `SOC <= w * LB` and
-//! `SOC <= w * OPT` for w in {1, 1.5, 2}; no instance the exact solver solves ends
-//! `Infeasible`, and none it proves infeasible gets a plan. The serial runs count the
-//! target splits, so the test fails if the reasoning never fires. On larger grids with
-//! up to 10 agents (no exact solver) every plan is valid and within `w * LB`. Expansion
-//! caps only, never the clock.
+//! Target and corridor reasoning (docs/design.md sections 2.6 and 2.7) against the exact
+//! solver, in every solver of the ECBS family: on small maps built to hold corridors,
+//! dead-end pockets and goals in the way, and on random tiny maps, every plan of serial
+//! ECBS, DP-ECBS and PB-ECBS with `--target-reasoning on`, `--corridor-reasoning on` or
+//! both is valid with `LB <= OPT`, `SOC <= w * LB` and `SOC <= w * OPT` for w in {1,
+//! 1.5, 2}; no instance the exact solver solves ends `Infeasible`, and none it proves
+//! infeasible gets a plan. The runs count their splits (`stats.target_splits`,
+//! `stats.corridor_splits`), so the test fails if a reasoning never fires. On larger
+//! grids with up to 10 agents (no exact solver) every plan is valid and within `w * LB`.
+//! Two hand-built instances show what each split is for: a goal in a corridor, and two
+//! agents crossing a long corridor with a bay. Expansion caps only, never the clock.
 
 use ecbs_serial::ecbs::{EcbsConfig, run};
 use ecbs_serial::{Problem, Reasoning, shell};
@@ -49,6 +51,10 @@ const MAPS: &[&[&str]] = &[
     &[".@...", ".@.@.", "...@.", "@@@@.", "....."],
     // a corridor with a bay in the middle
     &["@@.@@", ".....", "@@.@@", "@@.@@", "@...."],
+    // two rooms joined by a corridor of four cells
+    &["..@@@@..", "........", "..@@@@.."],
+    // a ring of corridors, one with a bay
+    &[".@@@.", ".....", ".@.@.", ".@@@.", "....."],
 ];
 
 /// One of [`MAPS`] with 2 or 3 agents on distinct random starts and goals.
@@ -83,15 +89,20 @@ struct Tally {
     off_capped: u64,
     lost: u64,
     won: u64,
-    /// Target splits over all serial runs with reasoning on, and the runs with one.
+    /// Target and corridor splits over all serial runs with reasoning on, and the runs
+    /// with one.
     target_splits: u64,
     runs_with_target_splits: u64,
-    /// DP-ECBS and PB-ECBS runs with reasoning on, those solved, and their target splits
-    /// (`stats.target_splits`).
+    corridor_splits: u64,
+    runs_with_corridor_splits: u64,
+    /// DP-ECBS and PB-ECBS runs with reasoning on, those solved, and their splits
+    /// (`stats.target_splits`, `stats.corridor_splits`).
     parallel_runs: u64,
     parallel_solved: u64,
     dp_target_splits: u64,
     pb_target_splits: u64,
+    dp_corridor_splits: u64,
+    pb_corridor_splits: u64,
     /// Checks that failed (the property stops at the first, so this stays 0 on a pass).
     false_results: u64,
 }
@@ -100,20 +111,41 @@ fn fail<T>(msg: String) -> Result<T, TestCaseError> {
     Err(TestCaseError::fail(msg))
 }
 
-/// Serial ECBS with target reasoning set to `target`, through the shell's own expander:
-/// the outcome, its stats and the number of target splits.
-fn serial(inst: &Instance, w: f64, target: bool, cap: u64) -> (Outcome, Stats, u64) {
+const OFF: Reasoning = Reasoning { target: false, corridor: false };
+const TARGET: Reasoning = Reasoning { target: true, corridor: false };
+const CORRIDOR: Reasoning = Reasoning { target: false, corridor: true };
+const BOTH: Reasoning = Reasoning { target: true, corridor: true };
+
+/// Serial ECBS with `reasoning`, through the shell's own expander: the outcome and its
+/// stats (with the splits each reasoning made).
+fn serial(inst: &Instance, w: f64, reasoning: Reasoning, cap: u64) -> (Outcome, Stats) {
     let budget = Budget::unlimited().with_expansions(cap);
     let mut stats = Stats::default();
     if let Some(o) = shell::precheck(inst, w, &budget) {
-        return (o, stats, 0);
+        return (o, stats);
     }
-    let config = EcbsConfig { w, reasoning: Reasoning { target }, ..EcbsConfig::default() };
+    let config = EcbsConfig { w, reasoning, ..EcbsConfig::default() };
     let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), w)), &config);
     let outcome = run(&mut ex, &budget, &mut stats);
     shell::add_counters(&mut stats, &ex);
     assert_eq!(stats.target_splits, ex.counters.target_splits, "the stats count the splits");
-    (outcome, stats, ex.counters.target_splits)
+    assert_eq!(stats.corridor_splits, ex.counters.corridor_splits, "the stats count the splits");
+    assert!(reasoning.target || stats.target_splits == 0, "target splits with the reasoning off");
+    assert!(reasoning.corridor || stats.corridor_splits == 0, "corridor splits with the reasoning off");
+    (outcome, stats)
+}
+
+/// `algo` on 2 threads with `reasoning` (PB-ECBS's parallel phase on every node).
+fn parallel(algo: Algo, w: f64, reasoning: Reasoning) -> SolverSpec {
+    SolverSpec {
+        algo,
+        w,
+        threads: Some(2),
+        target_reasoning: Some(reasoning.target),
+        corridor_reasoning: Some(reasoning.corridor),
+        alpha: (algo == Algo::PbEcbs).then_some(1),
+        ..SolverSpec::default()
+    }
 }
 
 /// Checks one outcome against the exact optimum `opt` (`None`: infeasible).
@@ -147,8 +179,8 @@ fn check(
     }
 }
 
-/// Every solver with target reasoning on against the exact solver on one instance.
-fn check_case(case: &Case, tally: &RefCell<Tally>) -> Result<(), TestCaseError> {
+/// Every solver with `reasoning` against the exact solver on one instance.
+fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Result<(), TestCaseError> {
     let inst = case.instance();
     let exact = ExactSolver.solve(&inst, &Budget::unlimited());
     let opt = match &exact.outcome {
@@ -164,32 +196,33 @@ fn check_case(case: &Case, tally: &RefCell<Tally>) -> Result<(), TestCaseError> 
         t.exact_infeasible += u64::from(opt.is_none());
     }
     for w in WS {
-        let (outcome, stats, splits) = serial(&inst, w, true, cap);
+        let (outcome, stats) = serial(&inst, w, reasoning, cap);
         check(&inst, "ecbs", w, &outcome, stats.lb, opt)?;
         let capped = matches!(outcome, Outcome::ResourceLimit(_));
-        let off_capped = opt.is_some() && matches!(serial(&inst, w, false, cap).0, Outcome::ResourceLimit(_));
+        let off_capped = opt.is_some() && matches!(serial(&inst, w, OFF, cap).0, Outcome::ResourceLimit(_));
         for algo in [Algo::DpEcbs, Algo::PbEcbs] {
-            let spec = SolverSpec {
-                algo,
-                w,
-                threads: Some(2),
-                target_reasoning: Some(true),
-                alpha: (algo == Algo::PbEcbs).then_some(1),
-                ..SolverSpec::default()
-            };
+            let spec = parallel(algo, w, reasoning);
             let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(cap));
             check(&inst, algo.name(), w, &r.outcome, r.stats.lb, opt)?;
             let mut t = tally.borrow_mut();
             t.parallel_runs += 1;
             t.parallel_solved += u64::from(r.outcome.solution().is_some());
             match algo {
-                Algo::DpEcbs => t.dp_target_splits += r.stats.target_splits,
-                _ => t.pb_target_splits += r.stats.target_splits,
+                Algo::DpEcbs => {
+                    t.dp_target_splits += r.stats.target_splits;
+                    t.dp_corridor_splits += r.stats.corridor_splits;
+                }
+                _ => {
+                    t.pb_target_splits += r.stats.target_splits;
+                    t.pb_corridor_splits += r.stats.corridor_splits;
+                }
             }
         }
         let mut t = tally.borrow_mut();
-        t.target_splits += splits;
-        t.runs_with_target_splits += u64::from(splits > 0);
+        t.target_splits += stats.target_splits;
+        t.runs_with_target_splits += u64::from(stats.target_splits > 0);
+        t.corridor_splits += stats.corridor_splits;
+        t.runs_with_corridor_splits += u64::from(stats.corridor_splits > 0);
         if opt.is_some() {
             t.serial_runs += 1;
             t.serial_capped += u64::from(capped);
@@ -211,20 +244,24 @@ fn runner(cases: u32) -> TestRunner {
     })
 }
 
-fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, min_splits: u64) {
+/// Runs [`check_case`] with `reasoning` on `cases` cases of `strategy`, and asks each
+/// solver for at least `min_splits` splits of each reasoning that is on.
+fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, reasoning: Reasoning, min_splits: u64) {
     let tally = RefCell::new(Tally::default());
-    let result = runner(cases).run(&strategy, |case| check_case(&case, &tally));
+    let result = runner(cases).run(&strategy, |case| check_case(&case, reasoning, &tally));
     let mut t = tally.into_inner();
     t.false_results = u64::from(result.is_err());
-    eprintln!("target reasoning, {name}: {t:#?}");
+    eprintln!("{reasoning:?}, {name}: {t:#?}");
     if let Err(e) = result {
         panic!("{e}");
     }
     assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
-    for (solver, splits) in
-        [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)]
-    {
-        assert!(splits >= min_splits, "target reasoning fired {splits} times in {solver}: {t:?}");
+    let target = [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)];
+    let corridor = [("ecbs", t.corridor_splits), ("dp-ecbs", t.dp_corridor_splits), ("pb-ecbs", t.pb_corridor_splits)];
+    for (on, what, splits) in [(reasoning.target, "target", target), (reasoning.corridor, "corridor", corridor)] {
+        for (solver, n) in splits.into_iter().filter(|_| on) {
+            assert!(n >= min_splits, "{what} reasoning fired {n} times in {solver}: {t:?}");
+        }
     }
     assert!(t.parallel_solved * 10 >= t.parallel_runs * 7, "the parallel solvers solve most runs: {t:?}");
     let share = t.serial_capped as f64 / t.serial_runs.max(1) as f64;
@@ -236,13 +273,26 @@ fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, min_
 /// Maps with corridors, pockets and goals in the way.
 #[test]
 fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, 100);
+    check_all("built maps", built_cases(), 200, TARGET, 100);
 }
 
 /// Random tiny maps, 1-3 agents anywhere (some infeasible).
 #[test]
 fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, 10);
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, 10);
+}
+
+/// Corridor reasoning alone on the maps with corridors.
+#[test]
+fn corridor_reasoning_keeps_the_bounds_on_corridor_maps() {
+    check_all("built maps", built_cases(), 200, CORRIDOR, 20);
+}
+
+/// Both reasonings on the maps with corridors and on random tiny maps.
+#[test]
+fn target_and_corridor_reasoning_keep_the_bounds() {
+    check_all("built maps", built_cases(), 150, BOTH, 20);
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, 1);
 }
 
 /// The target split on the instance it is made for: agent 1's goal is in the middle of
@@ -256,12 +306,11 @@ fn a_goal_in_a_corridor_takes_the_target_split() {
     let inst = case.instance();
     let opt = ExactSolver.solve(&inst, &Budget::unlimited()).stats.soc;
     for w in WS {
-        let (off, off_stats, none) = serial(&inst, w, false, CAP);
-        let (on, on_stats, splits) = serial(&inst, w, true, CAP);
-        assert_eq!(none, 0);
+        let (off, off_stats) = serial(&inst, w, OFF, CAP);
+        let (on, on_stats) = serial(&inst, w, TARGET, CAP);
         check(&inst, "ecbs off", w, &off, off_stats.lb, opt).unwrap();
         check(&inst, "ecbs on", w, &on, on_stats.lb, opt).unwrap();
-        assert!(splits >= 1, "w {w}: no target split");
+        assert!(on_stats.target_splits >= 1, "w {w}: no target split");
         assert!(on_stats.soc.is_some() && off_stats.soc.is_some());
         assert!(on_stats.hl_expanded <= off_stats.hl_expanded, "w {w}: {on_stats:?} vs {off_stats:?}");
         eprintln!("corridor goal, w {w}: {} expansions off, {} on", off_stats.hl_expanded, on_stats.hl_expanded);
@@ -277,33 +326,27 @@ struct LargeTally {
     off_solved: u64,
     serial_runs: u64,
     target_splits: u64,
+    corridor_splits: u64,
 }
 
 /// 6x6 to 8x8 grids with up to 10 agents (no exact solver at this size): every plan of
-/// every solver with the reasoning on is valid with `SOC <= w * LB`, the serial run
+/// every solver with both reasonings on is valid with `SOC <= w * LB`, the serial run
 /// repeats exactly, and a run never ends `Infeasible` where the reasoning off solves.
 #[test]
-fn target_reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
+fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
     let tally = RefCell::new(LargeTally::default());
     let result = runner(40).run(&cases(6..=8, 0.75, 2..=10, true), |case| {
         let inst = case.instance();
         for w in [1.2, 2.0] {
-            let (outcome, stats, splits) = serial(&inst, w, true, CAP);
-            let (again, again_stats, _) = serial(&inst, w, true, CAP);
+            let (outcome, stats) = serial(&inst, w, BOTH, CAP);
+            let (again, again_stats) = serial(&inst, w, BOTH, CAP);
             if outcome.solution() != again.solution() || stats.hl_expanded != again_stats.hl_expanded {
                 return fail(format!("w {w}: two serial runs differ"));
             }
-            let (off, _, _) = serial(&inst, w, false, CAP);
+            let (off, _) = serial(&inst, w, OFF, CAP);
             let mut runs = vec![("ecbs", outcome, stats.lb)];
             for algo in [Algo::DpEcbs, Algo::PbEcbs] {
-                let spec = SolverSpec {
-                    algo,
-                    w,
-                    threads: Some(2),
-                    target_reasoning: Some(true),
-                    alpha: (algo == Algo::PbEcbs).then_some(1),
-                    ..SolverSpec::default()
-                };
+                let spec = parallel(algo, w, BOTH);
                 let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(CAP));
                 runs.push((algo.name(), r.outcome, r.stats.lb));
             }
@@ -327,15 +370,53 @@ fn target_reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
             let mut t = tally.borrow_mut();
             t.serial_runs += 1;
             t.off_solved += u64::from(off.solution().is_some());
-            t.target_splits += splits;
+            t.target_splits += stats.target_splits;
+            t.corridor_splits += stats.corridor_splits;
         }
         Ok(())
     });
     let t = tally.into_inner();
-    eprintln!("target reasoning, larger grids: {t:#?}");
+    eprintln!("target and corridor reasoning, larger grids: {t:#?}");
     if let Err(e) = result {
         panic!("{e}");
     }
     assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
     assert!(t.target_splits > 0, "target reasoning never fired: {t:?}");
+    assert!(t.corridor_splits > 0, "corridor reasoning never fired: {t:?}");
+}
+
+/// Two agents cross a corridor one cell wide and 13 cells long between two rooms, each
+/// to the other's side, with a bay near one end (and, the second time, without one).
+/// Optimally one agent waits in the bay or a room while the other passes. The plain
+/// split puts one vertex or edge constraint on each agent per time step they could meet
+/// at, so with w = 1 the tree grows exponentially with the corridor's length (without
+/// the bay it passes 20000 expansions); the corridor split sends one agent through
+/// first in one split. Every plan is valid and within the bounds, and the reasoning
+/// needs far fewer expansions with w = 1 and no more with w > 1, where FOCAL finds the
+/// waiting plan at once.
+#[test]
+fn a_swap_in_a_long_corridor_takes_the_corridor_split() {
+    let with_bay = ["..@@@@@@@@@@@@@..", ".................", "..@@.@@@@@@@@@@.."];
+    let without = ["..@@@@@@@@@@@@@..", ".................", "..@@@@@@@@@@@@@.."];
+    for rows in [with_bay, without] {
+        let case = Case::from_rows(&rows, &[((0, 1), (16, 1)), ((16, 1), (0, 1))]);
+        let inst = case.instance();
+        for w in WS {
+            let (off, off_stats) = serial(&inst, w, OFF, CAP);
+            let (on, on_stats) = serial(&inst, w, CORRIDOR, CAP);
+            let lb = on_stats.lb.unwrap_or_else(|| panic!("w {w}: not solved with the reasoning: {on:?}"));
+            check(&inst, "on", w, &on, Some(lb), Some(lb)).unwrap();
+            match off_stats.lb {
+                Some(lb) => check(&inst, "off", w, &off, Some(lb), Some(lb)).unwrap(),
+                None => assert!(w == 1.0 && matches!(off, Outcome::ResourceLimit(Limit::Expansions)), "w {w}: {off:?}"),
+            }
+            assert!(on_stats.corridor_splits >= 1, "w {w}: no corridor split");
+            let (n_off, n_on) = (off_stats.hl_expanded, on_stats.hl_expanded);
+            eprintln!("corridor swap {}, w {w}: {n_off} expansions off, {n_on} on", rows[2]);
+            assert!(n_on <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
+            if w == 1.0 {
+                assert!(n_on * 100 <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
+            }
+        }
+    }
 }
