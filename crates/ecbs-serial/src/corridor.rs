@@ -48,8 +48,8 @@
 //! `c_k`) and `>= 0` at its end; it changes by at most 2 a step, so it is 0 at some time
 //! (a vertex conflict) or goes from -1 to 1 in one step (the two swap: an edge
 //! conflict). The plan has neither, so the intervals are apart. If `u1 < s_b`, then
-//! `u2 >= s_b + k > u1 + k >= t3 + k >= t2`; if `u2 < s_a`, then `u1 > u2 + k >= t4 + k
-//! >= t1`. Both contradict, so every plan of the node satisfies a child, and no solution
+//! `u2 >= s_b + k > u1 + k >= t3 + k >= t2`; if `u2 < s_a`, then
+//! `u1 > u2 + k >= t4 + k >= t1`. Both contradict, so every plan of the node satisfies a child, and no solution
 //! is lost. The argument only needs `t3 <= u1`, `t4 <= u2` and `u1 < t3'`, `u2 < t4'`
 //! for the plan's first arrivals: any lower bounds on the four times keep it sound, so
 //! the length constraints (which never bar a cell) may be ignored in computing them.
@@ -104,8 +104,8 @@ impl Corridor {
         Some(Corridor { inside: back, ends: [e0, e1] })
     }
 
-    /// Moves from one end to the other through the corridor.
-    pub fn len(&self) -> u32 {
+    /// Moves from one end to the other through the corridor (its inside is never empty).
+    pub fn length(&self) -> u32 {
         self.inside.len() as u32 + 1
     }
 
@@ -176,11 +176,16 @@ pub fn corridor_branches(
     if e1 == e2 {
         return None;
     }
-    let k = corridor.len();
+    let k = corridor.length();
     // The current paths reach the exits and keep the constraints: no later than they do.
     let last = |p: &[Cell]| p.len() as u32;
     let t3 = earliest(a, e1, None, last(pa))?;
     let t4 = earliest(b, e2, None, last(pb))?;
+    // `t1 <= t4 + k` and `t2 <= t3 + k`: if a current path reaches its exit later, the
+    // split would not exclude it, and the searches round the corridor are not needed
+    if !visits(pa, e1, t4 + k) || !visits(pb, e2, t3 + k) {
+        return None;
+    }
     let bypass = |x: Option<u32>, other: u32| match x {
         Some(0) => None,
         Some(x) => Some((x - 1).min(other + k)),
@@ -211,7 +216,7 @@ mod tests {
         // (1, 1) has three neighbours, (2, 1) and (2, 2) two, (3, 2) two, (4, 2) three
         assert_eq!(c.inside, cells(&g, &[(2, 1), (2, 2), (3, 2)]));
         assert_eq!(c.ends.to_vec(), cells(&g, &[(1, 1), (4, 2)]));
-        assert_eq!(c.len(), 4);
+        assert_eq!(c.length(), 4);
         assert_eq!(Corridor::around(&g, g.cell_at(2, 1).unwrap()), Some(c.clone()));
         assert_eq!(c.next_to(c.ends[0]), g.cell_at(2, 1).unwrap());
         assert_eq!(c.next_to(c.ends[1]), g.cell_at(3, 2).unwrap());

@@ -659,6 +659,8 @@ threads = 2
             improve_s: None,
             soc_before_improve: None,
             ll_expanded: Some(1000),
+            target_splits: None,
+            corridor_splits: None,
             peak_rss_kb: Some(2048),
             git_rev: Some("abc1234".into()),
             git_dirty: Some(false),
