@@ -784,6 +784,7 @@ alpha = 4
                 "auto",
                 "cluster-limit",
                 "cluster-test",
+                "corridor-reasoning",
                 "dense",
                 "dense-quick",
                 "dense-threads",
@@ -796,7 +797,8 @@ alpha = 4
                 "pb-root-cap",
                 "pb-shanghai",
                 "pb-shanghai-root",
-                "pb-warehouse"
+                "pb-warehouse",
+                "target-reasoning"
             ]
         );
     }
