@@ -15,8 +15,8 @@
 //!
 //! # The split
 //!
-//! Let `a` and `b` collide on the inside (a vertex conflict on it, or an edge conflict
-//! with a cell of it), neither starting inside, with `a` heading for end `e1` and `b` for
+//! Let `a` and `b` collide on the inside (a vertex or target conflict on it, or an edge
+//! conflict with a cell of it), neither starting inside, with `a` heading for end `e1` and `b` for
 //! the other end `e2` (where their paths next leave the inside). Under each agent's
 //! constraints in the node, other agents ignored ([`lowlevel::Arrival`]), let
 //!
@@ -33,6 +33,25 @@
 //! The split is made only when both agents' current paths break their child's
 //! constraint (so both children exclude the node's plan); otherwise the plain split
 //! ([`Conflict::branches`]) is used.
+//!
+//! # The corridor-target split
+//!
+//! When instead `b`'s path ends on its goal `g` inside the corridor, `j` moves from the
+//! end `e_in` opposite the one `a` heads for (`e_out`), and `a` does not start inside,
+//! let `t_in` be the earliest time `a` can stand on `e_in` and `t'` the earliest at which
+//! it can enter `e_out` not through the corridor (`t_in` and `t'` as above; `t'` searched
+//! up to the length of `a`'s path plus `k`, and taken as that limit plus one when not
+//! found). The children are
+//!
+//! 1. for `a`: never on `e_out` during `[0, t' - 1]` ([`Constraint::Range`]);
+//! 2. for `b`: its final arrival is later than `t_in + j` ([`Constraint::ArriveAfter`]),
+//!
+//! made when `b`'s path is not longer than `t_in + j` and `a`'s stands on `e_out` by
+//! `t' - 1`. A plan that breaks both has `a` first on `e_out` at `u < t'`, so (as below)
+//! `a` came in at `e_in` at a time `s >= t_in` and stayed inside until `u`, passing `g` at
+//! some `v >= s + j >= t_in + j`, while `b` rests on `g` from a time `<= t_in + j` on: a
+//! vertex conflict at `v`. With target reasoning on, a target conflict takes the target
+//! split of [`crate::reasoning`] first (its child for `b` is at least as strong).
 //!
 //! # Why it is sound
 //!
@@ -142,8 +161,9 @@ fn visits(p: &[Cell], cell: Cell, hi: u32) -> bool {
     p[..=(hi as usize).min(p.len() - 1)].contains(&cell)
 }
 
-/// The corridor split of `conflict` among `paths` on `grid` (agent `x` starts on
-/// `starts[x]`), or `None` when the conditions of the module docs do not hold.
+/// The corridor split (or corridor-target split) of `conflict` among `paths` on `grid`
+/// (agent `x` starts on `starts[x]`), or `None` when the conditions of the module docs
+/// do not hold.
 /// `earliest(x, cell, not_from, limit)` is the earliest time `<= limit` at which agent
 /// `x` can stand on `cell` under its constraints, entering it from any cell but
 /// `not_from`, or `None` if it cannot by then (any lower bound keeps the split sound).
@@ -156,7 +176,7 @@ pub fn corridor_branches(
     mut earliest: impl FnMut(u32, Cell, Option<Cell>, u32) -> Option<u32>,
 ) -> Option<[(u32, Constraint); 2]> {
     let cell = match conflict.kind {
-        ConflictKind::Vertex { cell } => cell,
+        ConflictKind::Vertex { cell } | ConflictKind::Target { cell } => cell,
         ConflictKind::Edge { from, to } => {
             if degree(grid, from) == 2 {
                 from
@@ -164,18 +184,23 @@ pub fn corridor_branches(
                 to
             }
         }
-        ConflictKind::Target { .. } => return None,
     };
     let corridor = Corridor::around(grid, cell)?;
     let (a, b) = (conflict.a, conflict.b);
     let (pa, pb) = (paths[a as usize].as_ref(), paths[b as usize].as_ref());
-    if corridor.holds(starts[a as usize]) || corridor.holds(starts[b as usize]) {
-        return None;
-    }
-    let (e1, e2) = (exit(&corridor, pa, conflict.t)?, exit(&corridor, pb, conflict.t)?);
-    if e1 == e2 {
-        return None;
-    }
+    let outside = |x: u32| !corridor.holds(starts[x as usize]);
+    let ends_inside = |p: &[Cell]| corridor.holds(p[p.len() - 1]);
+    let (e1, e2) = match (exit(&corridor, pa, conflict.t), exit(&corridor, pb, conflict.t)) {
+        (Some(e1), Some(e2)) if e1 != e2 && outside(a) && outside(b) => (e1, e2),
+        (Some(out), None) if ends_inside(pb) && outside(a) => {
+            return target_in_corridor(&corridor, (a, pa), (b, pb), out, earliest);
+        }
+        (None, Some(out)) if ends_inside(pa) && outside(b) => {
+            let [bs, as_] = target_in_corridor(&corridor, (b, pb), (a, pa), out, earliest)?;
+            return Some([as_, bs]);
+        }
+        _ => return None,
+    };
     let k = corridor.length();
     // The current paths reach the exits and keep the constraints: no later than they do.
     let last = |p: &[Cell]| p.len() as u32;
@@ -197,6 +222,38 @@ pub fn corridor_branches(
         return None;
     }
     Some([(a, Constraint::Range { cell: e1, lo: 0, hi: t1 }), (b, Constraint::Range { cell: e2, lo: 0, hi: t2 })])
+}
+
+/// The corridor-target split (module docs): `rester`'s path ends on its goal inside
+/// `corridor`, `crosser` (path `pa`) leaves the corridor at `out`. The crosser's branch
+/// first.
+fn target_in_corridor(
+    corridor: &Corridor,
+    (crosser, pa): (u32, &[Cell]),
+    (rester, pb): (u32, &[Cell]),
+    out: Cell,
+    mut earliest: impl FnMut(u32, Cell, Option<Cell>, u32) -> Option<u32>,
+) -> Option<[(u32, Constraint); 2]> {
+    let goal = pb[pb.len() - 1];
+    let into = if out == corridor.ends[0] { corridor.ends[1] } else { corridor.ends[0] };
+    let at = corridor.inside.iter().position(|&c| c == goal)? as u32;
+    // moves from `into` to the goal along the corridor
+    let j = if into == corridor.ends[0] { at + 1 } else { corridor.length() - 1 - at };
+    let len = pa.len() as u32;
+    let x = earliest(crosser, into, None, len)? + j;
+    if pb.len() as u32 - 1 > x {
+        return None;
+    }
+    let limit = len + corridor.length();
+    let y = match earliest(crosser, out, Some(corridor.next_to(out)), limit) {
+        Some(0) => return None,
+        Some(t) => t - 1,
+        None => limit,
+    };
+    if !visits(pa, out, y) {
+        return None;
+    }
+    Some([(crosser, Constraint::Range { cell: out, lo: 0, hi: y }), (rester, Constraint::ArriveAfter { t: x })])
 }
 
 #[cfg(test)]
@@ -288,17 +345,46 @@ mod tests {
         let a = row(&g, 0..=8);
         let b: Vec<Cell> = row(&g, [1, 2, 3, 4, 4, 4, 4, 5, 6, 7, 8]);
         assert_eq!(split(&g, &v(4), &[a.clone(), b]), None);
-        // b's goal is inside the corridor
+        // b's goal is inside the corridor and a starts inside: no corridor-target split
         let b = row(&g, [8, 7, 6, 5, 4]);
-        assert_eq!(split(&g, &v(4), &[a.clone(), b]), None);
+        assert_eq!(split(&g, &v(2), &[row(&g, [2, 3, 4, 5, 6, 7]), b]), None);
         // b starts inside
         let b = row(&g, [5, 4, 3, 2, 1, 0]);
         assert_eq!(split(&g, &v(1), &[row(&g, [3, 4, 5, 6, 7, 8]), b]), None);
-        // a conflict in a room, and a target conflict
+        // a conflict in a room
         let room = g.cell_at(0, 1).unwrap();
         let c = Conflict { t: 1, a: 0, b: 1, kind: ConflictKind::Vertex { cell: room } };
         assert_eq!(split(&g, &c, &[row(&g, [1, 0]), row(&g, [0, 0])]), None);
-        let c = Conflict { t: 4, a: 0, b: 1, kind: ConflictKind::Target { cell: mid } };
-        assert_eq!(split(&g, &c, &[a, row(&g, [6, 5, 4])]), None);
+        // both goals inside
+        let c = Conflict { t: 3, a: 0, b: 1, kind: ConflictKind::Vertex { cell: mid } };
+        assert_eq!(split(&g, &c, &[row(&g, [1, 2, 3, 4, 5]), row(&g, [7, 6, 5, 4, 3])]), None);
+    }
+
+    #[test]
+    fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
+        let closed = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..");
+        let round = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..\n.........");
+        // agent 1 arrives on its goal (4, 1) at t = 4, where agent 0 crossing to the
+        // right stands then; agent 0 can be on (1, 1) at 1, so pass (4, 1) at 4 at best.
+        // Without a way round t' is past the limit 9 + 6; with one it is 11.
+        for (g, hi) in [(&closed, 15), (&round, 10)] {
+            let (mid, right) = (g.cell_at(4, 1).unwrap(), g.cell_at(7, 1).unwrap());
+            let a = row(g, 0..=8);
+            let b = row(g, [8, 7, 6, 5, 4]);
+            let arrive = Constraint::ArriveAfter { t: 4 };
+            let range = Constraint::Range { cell: right, lo: 0, hi };
+            for kind in [ConflictKind::Vertex { cell: mid }, ConflictKind::Target { cell: mid }] {
+                let c = Conflict { t: 4, a: 0, b: 1, kind };
+                assert_eq!(split(g, &c, &[a.clone(), b.clone()]), Some([(0, range), (1, arrive)]));
+                // the same with the agents named the other way round
+                let c = Conflict { t: 4, a: 1, b: 0, kind };
+                assert_eq!(split(g, &c, &[a.clone(), b.clone()]), Some([(1, arrive), (0, range)]));
+            }
+            // agent 1 arriving later than agent 0 could pass: its path is not excluded
+            let late = row(g, [8, 8, 8, 7, 6, 5, 4]);
+            let c = Conflict { t: 4, a: 0, b: 1, kind: ConflictKind::Vertex { cell: g.cell_at(5, 1).unwrap() } };
+            let paths = [row(g, [0, 1, 2, 3, 4, 5, 6, 7, 8]), late];
+            assert_eq!(split(g, &c, &paths), None);
+        }
     }
 }

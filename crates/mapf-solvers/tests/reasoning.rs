@@ -245,8 +245,15 @@ fn runner(cases: u32) -> TestRunner {
 }
 
 /// Runs [`check_case`] with `reasoning` on `cases` cases of `strategy`, and asks each
-/// solver for at least `min_splits` splits of each reasoning that is on.
-fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, reasoning: Reasoning, min_splits: u64) {
+/// solver for at least `min_splits.0` target splits when target reasoning is on and
+/// `min_splits.1` corridor splits when corridor reasoning is.
+fn check_all(
+    name: &str,
+    strategy: impl Strategy<Value = Case>,
+    cases: u32,
+    reasoning: Reasoning,
+    min_splits: (u64, u64),
+) {
     let tally = RefCell::new(Tally::default());
     let result = runner(cases).run(&strategy, |case| check_case(&case, reasoning, &tally));
     let mut t = tally.into_inner();
@@ -258,9 +265,11 @@ fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, reas
     assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
     let target = [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)];
     let corridor = [("ecbs", t.corridor_splits), ("dp-ecbs", t.dp_corridor_splits), ("pb-ecbs", t.pb_corridor_splits)];
-    for (on, what, splits) in [(reasoning.target, "target", target), (reasoning.corridor, "corridor", corridor)] {
+    let wanted =
+        [(reasoning.target, "target", target, min_splits.0), (reasoning.corridor, "corridor", corridor, min_splits.1)];
+    for (on, what, splits, min) in wanted {
         for (solver, n) in splits.into_iter().filter(|_| on) {
-            assert!(n >= min_splits, "{what} reasoning fired {n} times in {solver}: {t:?}");
+            assert!(n >= min, "{what} reasoning fired {n} times in {solver}: {t:?}");
         }
     }
     assert!(t.parallel_solved * 10 >= t.parallel_runs * 7, "the parallel solvers solve most runs: {t:?}");
@@ -273,26 +282,27 @@ fn check_all(name: &str, strategy: impl Strategy<Value = Case>, cases: u32, reas
 /// Maps with corridors, pockets and goals in the way.
 #[test]
 fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, TARGET, 100);
+    check_all("built maps", built_cases(), 200, TARGET, (100, 0));
 }
 
 /// Random tiny maps, 1-3 agents anywhere (some infeasible).
 #[test]
 fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, 10);
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, (10, 0));
 }
 
 /// Corridor reasoning alone on the maps with corridors.
 #[test]
 fn corridor_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, CORRIDOR, 20);
+    check_all("built maps", built_cases(), 200, CORRIDOR, (0, 20));
 }
 
 /// Both reasonings on the maps with corridors and on random tiny maps.
 #[test]
 fn target_and_corridor_reasoning_keep_the_bounds() {
-    check_all("built maps", built_cases(), 150, BOTH, 20);
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, 1);
+    check_all("built maps", built_cases(), 150, BOTH, (50, 20));
+    // corridors are rare on random tiny maps: the split fires in a few runs, or none
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0));
 }
 
 /// The target split on the instance it is made for: agent 1's goal is in the middle of
