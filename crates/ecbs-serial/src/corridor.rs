@@ -305,12 +305,18 @@ mod tests {
         xs.into_iter().map(|x| g.cell_at(x, 1).unwrap()).collect()
     }
 
+    /// Two rooms joined by a corridor, inside (2, 1)..(6, 1) between the rooms' cells
+    /// (1, 1) and (7, 1), k = 6: without a way round, and with one below (11 moves from
+    /// (0, 1) to (7, 1)).
+    fn rooms() -> [Grid; 2] {
+        let closed = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..");
+        let round = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..\n.........");
+        [closed, round]
+    }
+
     #[test]
     fn a_swap_in_a_corridor_splits_on_the_exits() {
-        // inside (2, 1)..(6, 1) between the rooms' cells (1, 1) and (7, 1): k = 6
-        let closed = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..");
-        // the same with a way round below: 11 moves from (0, 1) to (7, 1)
-        let round = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..\n.........");
+        let [closed, round] = rooms();
         for (g, hi) in [(&closed, 13), (&round, 10)] {
             let (left, right) = (g.cell_at(1, 1).unwrap(), g.cell_at(7, 1).unwrap());
             let a = row(g, 0..=8);
@@ -338,7 +344,7 @@ mod tests {
 
     #[test]
     fn no_corridor_split_unless_the_agents_cross() {
-        let g = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..");
+        let [g, _] = rooms();
         let mid = g.cell_at(4, 1).unwrap();
         let v = |t| Conflict { t, a: 0, b: 1, kind: ConflictKind::Vertex { cell: mid } };
         // both heading right (b waits on (4, 1), a runs into it)
@@ -362,8 +368,7 @@ mod tests {
 
     #[test]
     fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
-        let closed = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..");
-        let round = Grid::from_ascii("..@@@@@..\n.........\n..@@@@@..\n.........");
+        let [closed, round] = rooms();
         // agent 1 arrives on its goal (4, 1) at t = 4, where agent 0 crossing to the
         // right stands then; agent 0 can be on (1, 1) at 1, so pass (4, 1) at 4 at best.
         // Without a way round t' is past the limit 9 + 6; with one it is 11.
