@@ -37,21 +37,28 @@
 //! # The corridor-target split
 //!
 //! When instead `b`'s path ends on its goal `g` inside the corridor, `j` moves from the
-//! end `e_in` opposite the one `a` heads for (`e_out`), and `a` does not start inside,
-//! let `t_in` be the earliest time `a` can stand on `e_in` and `t'` the earliest at which
-//! it can enter `e_out` not through the corridor (`t_in` and `t'` as above; `t'` searched
-//! up to the length of `a`'s path plus `k`, and taken as that limit plus one when not
-//! found). The children are
+//! end `e_in` opposite the one `a` heads for (`e_out`), and neither agent starts inside,
+//! let (as above, under each agent's constraints) `t_in` and `t_out` be the earliest
+//! times `a` can stand on `e_in` and on `e_out`, `t'` the earliest at which `a` can enter
+//! `e_out` not through the corridor, and `r_in` the earliest `b` can stand on `e_in`
+//! (each searched up to the two paths' lengths plus `k`; `t'` and `r_in` taken as that
+//! limit plus one when not found). With `x = min(t_out + k - j, max(t_in + j, r_in + j -
+//! 1))` the children are
 //!
 //! 1. for `a`: never on `e_out` during `[0, t' - 1]` ([`Constraint::Range`]);
-//! 2. for `b`: its final arrival is later than `t_in + j` ([`Constraint::ArriveAfter`]),
+//! 2. for `b`: its final arrival is later than `x` ([`Constraint::ArriveAfter`]),
 //!
-//! made when `b`'s path is not longer than `t_in + j` and `a`'s stands on `e_out` by
-//! `t' - 1`. A plan that breaks both has `a` first on `e_out` at `u < t'`, so (as below)
-//! `a` came in at `e_in` at a time `s >= t_in` and stayed inside until `u`, passing `g` at
-//! some `v >= s + j >= t_in + j`, while `b` rests on `g` from a time `<= t_in + j` on: a
-//! vertex conflict at `v`. With target reasoning on, a target conflict takes the target
-//! split of [`crate::reasoning`] first (its child for `b` is at least as strong).
+//! made when `b`'s path is not longer than `x` and `a`'s stands on `e_out` by `t' - 1`.
+//! Take a valid plan in which `a` first stands on `e_out` at `u < t'`: as below, `a` came
+//! in at `e_in` at a time `s >= t_in`, stayed inside until `u`, and passed `g` at times
+//! `>= s + j`. `b` rests on `g` from `T_b` on; let `r` be the last time before `T_b` it
+//! was on an end (it started outside), so it is inside from `r + 1` on. If that end is
+//! `e_out` and `r <= u`, `a` must get past `b` (the argument below: a vertex conflict or
+//! a swap), so `r > u` and `T_b >= u + 1 + k - j >= t_out + 1 + k - j`. If it is `e_in`
+//! and `r <= s`, likewise; so `r > s`, `b` follows `a` and reaches `g` after `a` has
+//! left it: `T_b >= s + j + 1 >= t_in + j + 1` and `T_b >= r + j >= r_in + j`. Either way
+//! `T_b > x`: the plan keeps child 2. With target reasoning on, a target conflict takes
+//! the target split of [`crate::reasoning`] first.
 //!
 //! # Why it is sound
 //!
@@ -192,10 +199,10 @@ pub fn corridor_branches(
     let ends_inside = |p: &[Cell]| corridor.holds(p[p.len() - 1]);
     let (e1, e2) = match (exit(&corridor, pa, conflict.t), exit(&corridor, pb, conflict.t)) {
         (Some(e1), Some(e2)) if e1 != e2 && outside(a) && outside(b) => (e1, e2),
-        (Some(out), None) if ends_inside(pb) && outside(a) => {
+        (Some(out), None) if ends_inside(pb) && outside(a) && outside(b) => {
             return target_in_corridor(&corridor, (a, pa), (b, pb), out, earliest);
         }
-        (None, Some(out)) if ends_inside(pa) && outside(b) => {
+        (None, Some(out)) if ends_inside(pa) && outside(a) && outside(b) => {
             let [bs, as_] = target_in_corridor(&corridor, (b, pb), (a, pa), out, earliest)?;
             return Some([as_, bs]);
         }
@@ -234,17 +241,20 @@ fn target_in_corridor(
     out: Cell,
     mut earliest: impl FnMut(u32, Cell, Option<Cell>, u32) -> Option<u32>,
 ) -> Option<[(u32, Constraint); 2]> {
-    let goal = pb[pb.len() - 1];
+    let (goal, k) = (pb[pb.len() - 1], corridor.length());
     let into = if out == corridor.ends[0] { corridor.ends[1] } else { corridor.ends[0] };
     let at = corridor.inside.iter().position(|&c| c == goal)? as u32;
     // moves from `into` to the goal along the corridor
-    let j = if into == corridor.ends[0] { at + 1 } else { corridor.length() - 1 - at };
-    let len = pa.len() as u32;
-    let x = earliest(crosser, into, None, len)? + j;
+    let j = if into == corridor.ends[0] { at + 1 } else { k - 1 - at };
+    let limit = (pa.len() + pb.len()) as u32 + k;
+    let t_in = earliest(crosser, into, None, limit)?;
+    let t_out = earliest(crosser, out, None, limit)?;
+    // the rester's earliest on `into`, or a lower bound on it
+    let r_in = earliest(rester, into, None, limit).unwrap_or(limit + 1);
+    let x = (t_out + k - j).min((t_in + j).max(r_in + j - 1));
     if pb.len() as u32 - 1 > x {
         return None;
     }
-    let limit = len + corridor.length();
     let y = match earliest(crosser, out, Some(corridor.next_to(out)), limit) {
         Some(0) => return None,
         Some(t) => t - 1,
@@ -370,13 +380,14 @@ mod tests {
     fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
         let [closed, round] = rooms();
         // agent 1 arrives on its goal (4, 1) at t = 4, where agent 0 crossing to the
-        // right stands then; agent 0 can be on (1, 1) at 1, so pass (4, 1) at 4 at best.
-        // Without a way round t' is past the limit 9 + 6; with one it is 11.
-        for (g, hi) in [(&closed, 15), (&round, 10)] {
+        // right stands then. j = 3; agent 0 can be on (1, 1) at 1 and on (7, 1) at 7,
+        // agent 1 on (1, 1) at 7, so x = min(7 + 6 - 3, max(1 + 3, 7 + 3 - 1)) = 9.
+        // Without a way round t' is past the limit 9 + 5 + 6; with one it is 11.
+        for (g, hi) in [(&closed, 20), (&round, 10)] {
             let (mid, right) = (g.cell_at(4, 1).unwrap(), g.cell_at(7, 1).unwrap());
             let a = row(g, 0..=8);
             let b = row(g, [8, 7, 6, 5, 4]);
-            let arrive = Constraint::ArriveAfter { t: 4 };
+            let arrive = Constraint::ArriveAfter { t: 9 };
             let range = Constraint::Range { cell: right, lo: 0, hi };
             for kind in [ConflictKind::Vertex { cell: mid }, ConflictKind::Target { cell: mid }] {
                 let c = Conflict { t: 4, a: 0, b: 1, kind };
@@ -385,8 +396,8 @@ mod tests {
                 let c = Conflict { t: 4, a: 1, b: 0, kind };
                 assert_eq!(split(g, &c, &[a.clone(), b.clone()]), Some([(1, arrive), (0, range)]));
             }
-            // agent 1 arriving later than agent 0 could pass: its path is not excluded
-            let late = row(g, [8, 8, 8, 7, 6, 5, 4]);
+            // agent 1 arriving after 9: its path is not excluded
+            let late = row(g, [8, 8, 8, 8, 8, 8, 8, 7, 6, 5, 4]);
             let c = Conflict { t: 4, a: 0, b: 1, kind: ConflictKind::Vertex { cell: g.cell_at(5, 1).unwrap() } };
             let paths = [row(g, [0, 1, 2, 3, 4, 5, 6, 7, 8]), late];
             assert_eq!(split(g, &c, &paths), None);

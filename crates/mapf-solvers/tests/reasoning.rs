@@ -430,3 +430,37 @@ fn a_swap_in_a_long_corridor_takes_the_corridor_split() {
         }
     }
 }
+
+/// Agent 1's goal is in the middle of the 13-cell corridor agent 0 must cross, and
+/// agent 1 comes from the far side: optimally it waits in its room until agent 0 is
+/// through. The plain split and the target split (which only speaks of agent 1 resting
+/// on its goal) make one split per time step of that wait, and with w = 1 pass 20000
+/// expansions; the corridor-target split says at once that agent 1 arrives after agent
+/// 0 has left the corridor, or agent 0 keeps off its exit until it could go round.
+#[test]
+fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
+    let rows = ["..@@@@@@@@@@@@@..", ".................", "..@@@@@@@@@@@@@.."];
+    let case = Case::from_rows(&rows, &[((0, 1), (16, 1)), ((16, 1), (8, 1))]);
+    let inst = case.instance();
+    for w in WS {
+        let runs = [OFF, TARGET, CORRIDOR, BOTH].map(|r| serial(&inst, w, r, CAP));
+        for (r, (outcome, stats)) in [OFF, TARGET, CORRIDOR, BOTH].iter().zip(&runs) {
+            match stats.lb {
+                Some(lb) => check(&inst, "ecbs", w, outcome, Some(lb), Some(lb)).unwrap(),
+                None => assert!(
+                    !r.corridor && w == 1.0 && matches!(outcome, Outcome::ResourceLimit(Limit::Expansions)),
+                    "w {w}, {r:?}: {outcome:?}"
+                ),
+            }
+        }
+        let n = runs.each_ref().map(|(_, s)| s.hl_expanded);
+        eprintln!("goal inside a corridor, w {w}: expansions off, target, corridor, both: {n:?}");
+        let [(_, off), (_, target), (_, corridor), (_, both)] = &runs;
+        assert!(corridor.corridor_splits >= 1 && both.corridor_splits >= 1, "w {w}: no corridor split");
+        assert!(corridor.hl_expanded <= off.hl_expanded && both.hl_expanded <= target.hl_expanded, "w {w}: {n:?}");
+        if w == 1.0 {
+            assert!(corridor.hl_expanded * 100 <= off.hl_expanded, "w {w}: {n:?}");
+            assert!(both.hl_expanded * 100 <= target.hl_expanded, "w {w}: {n:?}");
+        }
+    }
+}
