@@ -1,7 +1,8 @@
 //! Corridor reasoning (docs/design.md section 2.7; Li, Harabor, Stuckey and Koenig,
 //! "Pairwise symmetry reasoning for multi-agent path finding search", 2021, in the
 //! bounded-suboptimal form of EECBS): the split of a conflict of two agents that cross
-//! a corridor in opposite directions into one range constraint on each agent's exit.
+//! a corridor in opposite directions into one range constraint on each agent's exit,
+//! and the corridor-target split of a conflict with an agent whose goal is inside it.
 //!
 //! # Corridors
 //!
