@@ -17,9 +17,9 @@
 //! # The split
 //!
 //! Let `a` and `b` collide on the inside (a vertex or target conflict on it, or an edge
-//! conflict with a cell of it), neither starting inside, with `a` heading for end `e1` and `b` for
-//! the other end `e2` (where their paths next leave the inside). Under each agent's
-//! constraints in the node, other agents ignored ([`lowlevel::Arrival`]), let
+//! conflict with a cell of it), neither starting inside, with `a` heading for end `e1`
+//! and `b` for the other end `e2` (where their paths next leave the inside). Under each
+//! agent's constraints in the node, other agents ignored ([`lowlevel::Arrival`]), let
 //!
 //! - `t3` be the earliest time `a` can stand on `e1`, and `t3'` the earliest when it
 //!   enters `e1` from a cell other than the inside's last cell before `e1` (not through
