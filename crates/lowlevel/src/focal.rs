@@ -54,6 +54,15 @@ pub struct Query<'a> {
     pub greed: u32,
 }
 
+/// The FOCAL order ([`Query::greed`]) a search takes from when it has spent its effort
+/// cap without generating its goal: weighted A* `g + 2h` among nodes of equal conflicts.
+/// On an open map a search that must go round the others' paths otherwise widens over
+/// every conflict-free state below the detour's cost before it reaches its goal once
+/// (Shanghai_0_256 with 2000 agents: a quarter to a half of the searches ran to `8 * cap`; the
+/// measurements are in docs/experiment-results.md, section 15). Any order inside FOCAL
+/// keeps the cost bound and the exact `f_min`.
+pub const DIVE_GREED: u32 = 2;
+
 /// A path found by the search.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Found {
@@ -82,6 +91,9 @@ pub enum Failure {
 pub struct Counters {
     pub expanded: u64,
     pub generated: u64,
+    /// Searches that passed their effort cap without a goal and took [`DIVE_GREED`]'s
+    /// order.
+    pub dives: u64,
 }
 
 /// At most this many entries (4 bytes each) in the dense part of the visited table: all
@@ -271,6 +283,18 @@ impl FocalSearch {
         }
     }
 
+    /// Orders FOCAL by `greed` from now on: every open entry is keyed again.
+    fn regreed(&mut self, greed: u32) {
+        self.greed = greed;
+        let nodes = &self.nodes;
+        let entries: Vec<_> = self.focal.drain().collect();
+        self.focal.extend(entries.into_iter().filter_map(|Reverse(key)| {
+            let (conflicts, _, id) = unpack(key);
+            let n = &nodes[id as usize];
+            (!n.closed && n.conflicts == conflicts).then(|| Reverse(focal_key(n, id, greed)))
+        }));
+    }
+
     /// Switches to A* order: every open node goes into the A* heap, and new nodes follow.
     fn enter_astar_mode(&mut self) {
         self.astar_mode = true;
@@ -316,6 +340,8 @@ impl FocalSearch {
         let cap = q.effort_cap.unwrap_or(u64::MAX);
         // Best goal node generated within the bound: (conflicts incl. later visits, id).
         let mut best: Option<(u32, u32)> = None;
+        // Whether FOCAL has taken `DIVE_GREED`'s order (once past the cap without a goal).
+        let mut dived = false;
         if q.start == q.goal && earliest == 0 {
             best = Some((self.goal_visits.get(1).copied().unwrap_or(0), root_id));
         }
@@ -328,6 +354,13 @@ impl FocalSearch {
                     self.admit(threshold, new_threshold);
                 }
                 threshold = new_threshold;
+            }
+            if !dived && best.is_none() && expanded_here >= cap && !self.astar_mode {
+                dived = true;
+                self.counters.dives += 1;
+                if !(1..=DIVE_GREED).contains(&self.greed) {
+                    self.regreed(DIVE_GREED);
+                }
             }
             if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
                 self.enter_astar_mode();
@@ -741,6 +774,35 @@ mod tests {
                     assert!(!cs.vertex_blocked(step[1], t) && !cs.edge_blocked(step[0], step[1], t), "greed {greed}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_search_past_its_cap_without_a_goal_dives() {
+        // An open 40x40 grid, the goal 39 cells to the right, and half way three agents
+        // resting in a column on the only shortest path: the conflict-free way goes round
+        // them (cost 45), and by f the search expands more than 80 states before it finds
+        // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h); a cap
+        // past that search's expansions finds the way before it. Either way the path keeps the bound and the lower
+        // bound is exact.
+        let side = 40;
+        let pic = vec![".".repeat(side); side].join("\n");
+        let fx = fixture(&pic, (0, 0), (39, 0));
+        let mut cat = Cat::new(fx.grid.num_cells());
+        for y in 0..3 {
+            cat.add_path(&vec![fx.grid.cell_at(20, y).unwrap(); 100]);
+        }
+        let cs = ConstraintSet::new(fx.goal, []);
+        let mut wide = FocalSearch::new();
+        let r = wide.search(&query(&fx, &cs, &cat, 2.0)).unwrap();
+        assert_eq!((r.conflicts, r.cost, wide.counters.dives), (0, 45, 0));
+        assert!(wide.counters.expanded > 80, "uncapped: {} expansions", wide.counters.expanded);
+        for (cap, dives) in [(10, 1), (wide.counters.expanded + 1, 0)] {
+            let mut capped = FocalSearch::new();
+            let r = capped.search(&Query { effort_cap: Some(cap), ..query(&fx, &cs, &cat, 2.0) }).unwrap();
+            assert_eq!(capped.counters.dives, dives, "cap {cap}");
+            assert!(r.cost <= threshold32(2.0, r.lb) && r.lb == 39, "cap {cap}: {r:?}");
+            assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
         }
     }
 

@@ -782,6 +782,7 @@ alpha = 4
             names,
             [
                 "auto",
+                "city",
                 "cluster-limit",
                 "cluster-test",
                 "corridor-reasoning",
