@@ -1,5 +1,5 @@
 //! The distance tables of an instance (docs/design.md section 2): one
-//! [`DistTable`](mapf_core::dist::DistTable) per goal, built in parallel with rayon.
+//! [`DistTable`] per goal, built in parallel with rayon.
 
 pub use mapf_core::dist::{DistTable, UNREACHABLE, table_bytes};
 use mapf_core::{Cell, Grid};
