@@ -48,10 +48,9 @@ impl Constraint {
 pub struct ConstraintSet {
     vertex: HashSet<(u32, u32)>,
     edge: HashSet<(u32, u32, u32)>,
-    /// `cell -> t`: the agent may not be on `cell` at any time `>= t` (the smallest such
-    /// `t` of the cell's [`Constraint::AvoidFrom`]s).
-    avoid: HashMap<u32, u32>,
-    /// `cell -> [(lo, hi)]`: the [`Constraint::Range`]s on `cell`, disjoint and sorted.
+    /// `cell -> [(lo, hi)]`: the times the agent may not be on `cell`, disjoint and
+    /// sorted: its [`Constraint::Range`]s, and its [`Constraint::AvoidFrom`]s as
+    /// `(t, u32::MAX)`.
     ranges: HashMap<u32, Vec<(u32, u32)>>,
     /// An [`Constraint::AvoidFrom`] names the agent's own goal: it can never rest there.
     goal_avoided: bool,
@@ -71,7 +70,6 @@ impl ConstraintSet {
     pub fn reset(&mut self, goal: Cell, constraints: impl IntoIterator<Item = Constraint>) {
         self.vertex.clear();
         self.edge.clear();
-        self.avoid.clear();
         self.ranges.clear();
         self.goal_avoided = false;
         self.max_t = 0;
@@ -90,8 +88,7 @@ impl ConstraintSet {
                 }
                 Constraint::ArriveAfter { t } => self.earliest_goal = self.earliest_goal.max(t + 1),
                 Constraint::AvoidFrom { cell, t } => {
-                    let from = self.avoid.entry(cell.0).or_insert(t);
-                    *from = (*from).min(t);
+                    add_range(self.ranges.entry(cell.0).or_default(), t, u32::MAX);
                     self.goal_avoided |= cell == goal;
                 }
                 Constraint::Range { cell, lo, hi } => {
@@ -108,11 +105,7 @@ impl ConstraintSet {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.vertex.is_empty()
-            && self.edge.is_empty()
-            && self.avoid.is_empty()
-            && self.ranges.is_empty()
-            && self.earliest_goal == 0
+        self.vertex.is_empty() && self.edge.is_empty() && self.ranges.is_empty() && self.earliest_goal == 0
     }
 
     /// Whether the agent may not be on `cell` at `t`: a vertex constraint at `t`, an
@@ -121,7 +114,6 @@ impl ConstraintSet {
     #[inline]
     pub fn vertex_blocked(&self, cell: Cell, t: u32) -> bool {
         (!self.vertex.is_empty() && self.vertex.contains(&(cell.0, t)))
-            || (!self.avoid.is_empty() && self.avoid.get(&cell.0).is_some_and(|&from| t >= from))
             || (!self.ranges.is_empty()
                 && self.ranges.get(&cell.0).is_some_and(|r| r.iter().any(|&(lo, hi)| lo <= t && t <= hi)))
     }
