@@ -177,6 +177,8 @@ fn thread_seed(seed: u64, me: usize) -> u64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct DpConfig {
     /// The serial parameters (w, bypass, low-level effort cap), used by every thread.
+    /// Its `high_level` is the portfolio's (every thread runs the serial loop with it);
+    /// the other rules keep ECBS's OPEN and FOCAL, with the global lower bound.
     pub ecbs: EcbsConfig,
     /// Worker threads, `>= 1` (more than the cores is fine: idle threads block, and under
     /// the portfolio rule the trees share the cores).
@@ -207,8 +209,12 @@ impl DpEcbs {
 }
 
 impl Solver for DpEcbs {
+    /// `dp-ecbs`, or `dp-eecbs` when the portfolio runs EECBS's high level.
     fn name(&self) -> String {
-        "dp-ecbs".into()
+        match self.config.distribution {
+            Distribution::Portfolio => self.config.ecbs.high_level.solver_name("dp-ecbs"),
+            _ => "dp-ecbs".into(),
+        }
     }
 
     fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {

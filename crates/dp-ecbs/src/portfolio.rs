@@ -171,7 +171,7 @@ pub fn search(
             figures: ThreadStats::default(),
         };
         let mut own = Stats::default();
-        let outcome = run_with(ex, budget, &mut own, &mut entrant);
+        let outcome = run_with(ex, config.high_level, budget, &mut own, &mut entrant);
         let root = own.phase_ms.root.filter(|_| me == 0).map(|ms| RootFigures { ms, conflicts: own.root_conflicts });
         if !entrant.gave_up {
             race.finish(outcome, own);

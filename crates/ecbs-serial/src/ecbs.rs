@@ -1,8 +1,11 @@
 //! Serial ECBS (Barer et al. 2014; docs/design.md section 2): best-first over the
 //! high-level tree with FOCAL = open nodes with `cost <= w * LB_min`, ordered by
-//! conflicts. Returns the first conflict-free node popped; `LB_min` at that moment
-//! certifies `SOC <= w * LB`.
+//! conflicts. Returns the first conflict-free node popped within `floor(w * LB_min)`;
+//! `LB_min` at that moment certifies `SOC <= w * LB`. With [`HighLevel::Ees`] the same
+//! loop pops by EECBS's explicit estimation instead ([`crate::ees`], docs/design.md
+//! section 2.8): serial EECBS.
 
+use crate::ees::EesQueue;
 use crate::expand::{Expander, Expansion};
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
@@ -30,6 +33,33 @@ pub struct EcbsConfig {
     pub ll_greed: u32,
     /// Symmetry reasoning in the splits (default: none; docs/design.md section 2.6).
     pub reasoning: Reasoning,
+    /// How the high level picks the next node (default: ECBS's OPEN and FOCAL).
+    pub high_level: HighLevel,
+}
+
+/// The high level's queue of open nodes: which node the loop ([`run_with`]) expands
+/// next. Either way a node is returned only when it is conflict-free with
+/// `cost <= floor(w * LB_min)`, and `LB_min` is the smallest `lb` of an open node.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub enum HighLevel {
+    /// ECBS: FOCAL = the open nodes with `cost <= floor(w * LB_min)`, by conflicts
+    /// ([`FocalQueue`]).
+    #[default]
+    Focal,
+    /// EECBS: explicit estimation search over CLEANUP (by `lb`), OPEN (by a learned
+    /// estimate of the solution's cost) and FOCAL (by conflicts) ([`EesQueue`]).
+    Ees,
+}
+
+impl HighLevel {
+    /// `name` for [`HighLevel::Focal`], `name` with an `e` in front of `ecbs` for
+    /// [`HighLevel::Ees`]: the solvers' names (`ecbs`, `eecbs`; `dp-eecbs`, `pb-eecbs`).
+    pub fn solver_name(self, name: &str) -> String {
+        match self {
+            HighLevel::Focal => name.to_string(),
+            HighLevel::Ees => name.replacen("ecbs", "eecbs", 1),
+        }
+    }
 }
 
 /// The default [`EcbsConfig::ll_effort_cap`]: the value that solved the most runs of the
@@ -46,11 +76,12 @@ impl Default for EcbsConfig {
             choice: ConflictChoice::Earliest,
             ll_greed: 0,
             reasoning: Reasoning::default(),
+            high_level: HighLevel::Focal,
         }
     }
 }
 
-/// Serial ECBS.
+/// Serial ECBS (serial EECBS with [`HighLevel::Ees`]).
 #[derive(Clone, Debug, Default)]
 pub struct Ecbs {
     pub config: EcbsConfig,
@@ -65,7 +96,7 @@ impl Ecbs {
 
 impl Solver for Ecbs {
     fn name(&self) -> String {
-        "ecbs".into()
+        self.config.high_level.solver_name("ecbs")
     }
 
     fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
@@ -76,7 +107,7 @@ impl Solver for Ecbs {
         let shell = Shell { name: self.name(), config: &self.config, threads: 1, handoff: &mut self.handoff };
         shell.solve(instance, budget, |tables, stats| {
             let mut ex = shell::expander(tables.build(stats), &self.config);
-            let outcome = run(&mut ex, budget, stats);
+            let outcome = run_with(&mut ex, self.config.high_level, budget, stats, &mut NoHook);
             shell::add_counters(stats, &ex);
             outcome
         })
@@ -125,14 +156,103 @@ impl BeforeExpand for NoHook {
     }
 }
 
-/// The ECBS loop over one expander. Public so that tests and the parallel solvers'
-/// one-thread paths can run exactly this.
+/// The ECBS loop over one expander, with ECBS's high level. Public so that tests and
+/// the parallel solvers' one-thread paths can run exactly this.
 pub fn run(ex: &mut Expander, budget: &Budget, stats: &mut Stats) -> Outcome {
-    run_with(ex, budget, stats, &mut NoHook)
+    run_with(ex, HighLevel::Focal, budget, stats, &mut NoHook)
 }
 
-/// [`run`] with a [`BeforeExpand`] step.
-pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mut impl BeforeExpand) -> Outcome {
+/// The loop with the high level `high` and a [`BeforeExpand`] step: the one copy of the
+/// search every solver of the family runs (serial, PB-ECBS, DP-ECBS's portfolio).
+pub fn run_with(
+    ex: &mut Expander,
+    high: HighLevel,
+    budget: &Budget,
+    stats: &mut Stats,
+    hook: &mut impl BeforeExpand,
+) -> Outcome {
+    match high {
+        HighLevel::Focal => search(ex, FocalQueue::new(), budget, stats, hook),
+        HighLevel::Ees => search(ex, EesQueue::new(ex.problem.w), budget, stats, hook),
+    }
+}
+
+/// What the loop needs of the high level's queue.
+trait Frontier: PushNode {
+    fn lb_min(&mut self) -> Option<u64>;
+    /// The next node to expand or return; `threshold` is `floor(w * LB_min)`. Only
+    /// called when the queue is not empty.
+    fn pop_next(&mut self, threshold: u64) -> HlNode;
+    /// After a split of a node of `(cost, conflicts)` into `children`.
+    fn learn(&mut self, parent: (u64, u64), children: &[HlNode]);
+    fn len(&self) -> usize;
+    fn overhead_bytes(&self) -> u64;
+    fn free(self);
+}
+
+impl Frontier for FocalQueue<HlNode> {
+    fn lb_min(&mut self) -> Option<u64> {
+        FocalQueue::lb_min(self)
+    }
+
+    fn pop_next(&mut self, threshold: u64) -> HlNode {
+        self.set_threshold(threshold);
+        // Every node keeps `cost <= w * lb` (see `Expander::expand`), so the node with
+        // `lb == LB_min` is always in FOCAL; OPEN is only a guard.
+        self.pop_focal().or_else(|| self.pop_open()).expect("queue is not empty")
+    }
+
+    fn learn(&mut self, _: (u64, u64), _: &[HlNode]) {}
+
+    fn len(&self) -> usize {
+        FocalQueue::len(self)
+    }
+
+    fn overhead_bytes(&self) -> u64 {
+        FocalQueue::overhead_bytes(self)
+    }
+
+    fn free(self) {
+        FocalQueue::free(self)
+    }
+}
+
+impl Frontier for EesQueue<HlNode> {
+    fn lb_min(&mut self) -> Option<u64> {
+        EesQueue::lb_min(self)
+    }
+
+    fn pop_next(&mut self, threshold: u64) -> HlNode {
+        self.pop(threshold).expect("queue is not empty").0
+    }
+
+    /// The step to the best child: fewest conflicts, then lowest cost, then the first.
+    fn learn(&mut self, parent: (u64, u64), children: &[HlNode]) {
+        if let Some(best) = children.iter().min_by_key(|c| (c.conflicts.len(), c.cost)) {
+            EesQueue::learn(self, parent, (best.cost, best.conflicts.len() as u64));
+        }
+    }
+
+    fn len(&self) -> usize {
+        EesQueue::len(self)
+    }
+
+    fn overhead_bytes(&self) -> u64 {
+        EesQueue::overhead_bytes(self)
+    }
+
+    fn free(self) {
+        EesQueue::free(self)
+    }
+}
+
+fn search(
+    ex: &mut Expander,
+    mut queue: impl Frontier,
+    budget: &Budget,
+    stats: &mut Stats,
+    hook: &mut impl BeforeExpand,
+) -> Outcome {
     let instance = ex.problem.instance.clone();
     let w = ex.problem.w;
     let t = std::time::Instant::now();
@@ -143,7 +263,6 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
     };
     stats.phase_ms.root = Some(t.elapsed().as_secs_f64() * 1e3);
     stats.root_conflicts = root.conflicts.len() as u64;
-    let mut queue: FocalQueue<HlNode> = FocalQueue::new();
     let mut bytes = root.bytes();
     let (mut peak_nodes, mut peak_bytes) = (1u64, bytes);
     queue.push_node(root);
@@ -155,10 +274,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
             break s.into();
         }
         let threshold = threshold_of(w, lb_min);
-        queue.set_threshold(threshold);
-        // Every node keeps `cost <= w * lb` (see `Expander::expand`), so the node with
-        // `lb == LB_min` is always in FOCAL; OPEN is only a guard.
-        let mut node = queue.pop_focal().or_else(|| queue.pop_open()).expect("queue is not empty");
+        let mut node = queue.pop_next(threshold);
         debug_assert!(node.cost <= threshold_of(w, node.lb), "node cost {} over w * lb {}", node.cost, node.lb);
         bytes -= node.freed_bytes();
         if !node.conflicts.is_empty()
@@ -174,6 +290,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
             // does not certify.
             continue;
         }
+        let parent = (node.cost, node.conflicts.len() as u64);
         match ex.expand(node, lb_min, budget) {
             Err(s) => break Stop::into(s),
             Ok(Expansion::Bypassed(n)) => {
@@ -181,6 +298,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
                 queue.push_node(n);
             }
             Ok(Expansion::Children(children)) => {
+                queue.learn(parent, &children);
                 for c in children {
                     bytes += c.bytes();
                     queue.push_node(c);
@@ -202,6 +320,13 @@ pub trait PushNode {
 }
 
 impl PushNode for FocalQueue<HlNode> {
+    fn push_node(&mut self, node: HlNode) -> u64 {
+        let (lb, cost, conflicts) = (node.lb, node.cost, node.conflicts.len() as u64);
+        self.push(node, lb, cost, conflicts)
+    }
+}
+
+impl PushNode for EesQueue<HlNode> {
     fn push_node(&mut self, node: HlNode) -> u64 {
         let (lb, cost, conflicts) = (node.lb, node.cost, node.conflicts.len() as u64);
         self.push(node, lb, cost, conflicts)

@@ -1,6 +1,6 @@
 //! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue, the expander (split, target and corridor reasoning, incremental conflicts, bypass), the shell of a
+//! queue and EECBS's explicit-estimation queue (`ees`), the expander (split, target and corridor reasoning, incremental conflicts, bypass), the shell of a
 //! run, and
 //! the background freeing of large trees.
 
@@ -8,6 +8,7 @@ pub mod bypass;
 pub mod conflict;
 pub mod corridor;
 pub mod ecbs;
+pub mod ees;
 pub mod expand;
 pub mod node;
 pub mod queue;
@@ -17,7 +18,8 @@ pub mod shell;
 
 pub use bypass::Admission;
 pub use conflict::{Conflict, ConflictKind};
-pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, NoHook, PushNode};
+pub use ecbs::{BeforeExpand, Ecbs, EcbsConfig, HighLevel, NoHook, PushNode};
+pub use ees::EesQueue;
 pub use expand::{Expander, Expansion, Join, Problem};
 pub use node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 pub use queue::FocalQueue;

@@ -535,7 +535,7 @@ impl ecbs_serial::BeforeExpand for SeedOnce {
 #[test]
 fn children_planned_in_parallel_give_the_serial_search() {
     use ecbs_serial::ecbs::run_with;
-    use ecbs_serial::{Expander, NoHook, Problem};
+    use ecbs_serial::{Expander, HighLevel, NoHook, Problem};
     use mapf_core::Stats;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
     let run = |inst: &Instance, config: &EcbsConfig, parallel: bool, seeded: bool| {
@@ -550,9 +550,9 @@ fn children_planned_in_parallel_give_the_serial_search() {
         let mut stats = Stats::default();
         let budget = Budget::unlimited().with_expansions(CAP);
         let outcome = if seeded {
-            pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut SeedOnce(false)))
+            pool.install(|| run_with(&mut ex, HighLevel::Focal, &budget, &mut stats, &mut SeedOnce(false)))
         } else {
-            pool.install(|| run_with(&mut ex, &budget, &mut stats, &mut NoHook))
+            pool.install(|| run_with(&mut ex, HighLevel::Focal, &budget, &mut stats, &mut NoHook))
         };
         // With the children planned at once, every split runs both searches (after the
         // root's one per agent), also when the first child is adopted by bypass.

@@ -247,7 +247,7 @@ fn bad_parameters_exit_2_naming_the_problem() {
         (&["--threads", "0"], "--threads"),
         (&["--algo", "ecbs", "--threads", "2"], "--threads 2: this option is for --algo auto or dp-ecbs or pb-ecbs"),
         (&["--algo", "ecbs", "--distribution", "random"], "--distribution random: this option is for --algo dp-ecbs"),
-        (&["--alpha", "4"], "--alpha 4: this option is for --algo pb-ecbs only (not auto)"),
+        (&["--alpha", "4"], "--alpha 4: this option is for --algo pb-ecbs or pb-eecbs only (not auto)"),
         (&["--seed", "-1"], "must be a whole number >= 0"),
         (&["--algo", "dp-ecbs", "--threads", "100000"], "--threads 100000: at most 256 threads"),
         (&["--algo", "pb-ecbs", "--threads", "4000"], "--threads 4000: at most 256 threads"),

@@ -7,7 +7,7 @@ use crate::auto::Auto;
 use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::{Ecbs, EcbsConfig, Reasoning};
+use ecbs_serial::{Ecbs, EcbsConfig, HighLevel, Reasoning};
 use improve::{ImproveConfig, Improving, Neighbourhoods};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
@@ -32,10 +32,17 @@ pub enum Algo {
     DpEcbs,
     /// PB-ECBS: parallel bypass and conflict counting (large instances)
     PbEcbs,
+    /// EECBS: serial ECBS with explicit estimation search at the high level
+    Eecbs,
+    /// DP-EECBS: DP-ECBS's portfolio with EECBS's high level on every thread
+    DpEecbs,
+    /// PB-EECBS: PB-ECBS with EECBS's high level
+    PbEecbs,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 4] = [Algo::Auto, Algo::Ecbs, Algo::DpEcbs, Algo::PbEcbs];
+    pub const ALL: [Algo; 7] =
+        [Algo::Auto, Algo::Ecbs, Algo::DpEcbs, Algo::PbEcbs, Algo::Eecbs, Algo::DpEecbs, Algo::PbEecbs];
 
     /// The name on command lines, in files and in reports.
     pub fn name(self) -> &'static str {
@@ -44,6 +51,20 @@ impl Algo {
             Algo::Ecbs => "ecbs",
             Algo::DpEcbs => "dp-ecbs",
             Algo::PbEcbs => "pb-ecbs",
+            Algo::Eecbs => "eecbs",
+            Algo::DpEecbs => "dp-eecbs",
+            Algo::PbEecbs => "pb-eecbs",
+        }
+    }
+
+    /// The solver underneath and its high level: an EECBS form is its ECBS form with
+    /// [`HighLevel::Ees`].
+    pub fn base(self) -> (Algo, HighLevel) {
+        match self {
+            Algo::Eecbs => (Algo::Ecbs, HighLevel::Ees),
+            Algo::DpEecbs => (Algo::DpEcbs, HighLevel::Ees),
+            Algo::PbEecbs => (Algo::PbEcbs, HighLevel::Ees),
+            other => (other, HighLevel::Focal),
         }
     }
 }
@@ -70,7 +91,7 @@ pub struct SolverSpec {
     #[serde(default = "default_w")]
     pub w: f64,
 
-    /// Worker threads; more than the cores is fine [default: every core; 1 for ecbs]
+    /// Worker threads; more than the cores is fine [default: every core; 1 for ecbs and eecbs]
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
@@ -97,7 +118,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_cap: Option<u64>,
 
-    /// Low-level order among equal conflicts: 0 by f, K by g + K/(K-1) h [default: 33 with pb-ecbs, else 0]
+    /// Low-level order among equal conflicts: 0 by f, K by g + K/(K-1) h [default: 33 with pb-(e)ecbs, else 0]
     #[arg(long, value_name = "K", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::greed)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_greed: Option<u32>,
@@ -112,34 +133,34 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_reasoning: Option<bool>,
 
-    /// dp-ecbs: how the threads share the search [default: portfolio]
+    /// dp-ecbs: how the threads share the search (dp-eecbs: portfolio only) [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distribution: Option<Distribution>,
 
-    /// pb-ecbs: run the parallel bypass on nodes with at least A conflicts [default: 8]
+    /// pb-ecbs, pb-eecbs: run the parallel bypass on nodes with at least A conflicts [default: 8]
     #[arg(long, value_name = "A", help_heading = TUNING, allow_negative_numbers = true,
           value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha: Option<usize>,
 
-    /// pb-ecbs: skip the parallel bypass once it adopts less than this share (0: never) [default: 0.5]
+    /// pb-ecbs, pb-eecbs: skip the parallel bypass once it adopts less than this share (0: never) [default: 0.5]
     #[arg(long, value_name = "Y", help_heading = TUNING, allow_hyphen_values = true, value_parser = parse::share)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_yield: Option<f64>,
 
-    /// pb-ecbs: agents the root plans at once, each batch against those before [default: 32]
+    /// pb-ecbs, pb-eecbs: agents the root plans at once, each batch against those before [default: 32]
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_batch: Option<usize>,
 
-    /// pb-ecbs: effort cap of the root's searches (0: --ll-cap's) [default: 0]
+    /// pb-ecbs, pb-eecbs: effort cap of the root's searches (0: --ll-cap's) [default: 0]
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
           value_parser = parse::count_or_zero)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_cap: Option<u64>,
 
-    /// pb-ecbs: the order in which the root plans the agents [default: shortest]
+    /// pb-ecbs, pb-eecbs: the order in which the root plans the agents [default: shortest]
     #[arg(long, value_name = "ORDER", help_heading = TUNING, value_parser = parse::root_order())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_order: Option<RootOrder>,
@@ -227,9 +248,12 @@ pub enum SpecError {
 pub const MAX_THREADS: usize = 256;
 
 const EVERY: &[Algo] = &Algo::ALL;
-const PARALLEL: &[Algo] = &[Algo::Auto, Algo::DpEcbs, Algo::PbEcbs];
-const DP: &[Algo] = &[Algo::DpEcbs];
-const PB: &[Algo] = &[Algo::PbEcbs];
+const PARALLEL: &[Algo] = &[Algo::Auto, Algo::DpEcbs, Algo::PbEcbs, Algo::DpEecbs, Algo::PbEecbs];
+const DP: &[Algo] = &[Algo::DpEcbs, Algo::DpEecbs];
+/// The distribution rules other than the portfolio have queues of their own, which are
+/// ECBS's only.
+const DP_WORKERS: &[Algo] = &[Algo::DpEcbs];
+const PB: &[Algo] = &[Algo::PbEcbs, Algo::PbEecbs];
 
 impl SolverSpec {
     /// Serial ECBS with everything else at its default.
@@ -250,7 +274,10 @@ impl SolverSpec {
             (opt("ll-greed", self.ll_greed), EVERY),
             (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
             (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
-            (opt("distribution", self.distribution.map(Distribution::name)), DP),
+            (
+                opt("distribution", self.distribution.map(Distribution::name)),
+                if self.distribution.is_none_or(|d| d == Distribution::Portfolio) { DP } else { DP_WORKERS },
+            ),
             (opt("alpha", self.alpha), PB),
             (opt("min-yield", self.min_yield), PB),
             (opt("root-batch", self.root_batch), PB),
@@ -312,7 +339,7 @@ impl SolverSpec {
     /// for the others.
     pub fn threads(&self) -> usize {
         match (self.algo, self.threads) {
-            (Algo::Ecbs, _) => 1,
+            (Algo::Ecbs | Algo::Eecbs, _) => 1,
             (_, Some(n)) => n,
             (_, None) => std::thread::available_parallelism().map_or(1, |n| n.get()),
         }
@@ -340,6 +367,7 @@ impl SolverSpec {
     /// The search `algo` on `threads` threads with this specification's options (`auto`:
     /// the solver that picks per instance, then calls this with its pick).
     pub(crate) fn search(&self, algo: Algo, threads: usize) -> Box<dyn Solver> {
+        let (algo, high_level) = algo.base();
         // each solver's own defaults for what is not given (PB-ECBS has its own greed)
         let defaults = if algo == Algo::PbEcbs { PbConfig::default().ecbs } else { EcbsConfig::default() };
         let ecbs = EcbsConfig {
@@ -351,18 +379,19 @@ impl SolverSpec {
                 target: self.target_reasoning.unwrap_or(defaults.reasoning.target),
                 corridor: self.corridor_reasoning.unwrap_or(defaults.reasoning.corridor),
             },
+            high_level,
             ..defaults
         };
         match algo {
             Algo::Auto => Box::new(Auto::new(self.clone())),
-            Algo::Ecbs => Box::new(Ecbs::new(ecbs)),
-            Algo::DpEcbs => Box::new(DpEcbs::new(DpConfig {
+            Algo::Ecbs | Algo::Eecbs => Box::new(Ecbs::new(ecbs)),
+            Algo::DpEcbs | Algo::DpEecbs => Box::new(DpEcbs::new(DpConfig {
                 ecbs,
                 threads,
                 distribution: self.distribution.unwrap_or_default(),
                 seed: self.seed,
             })),
-            Algo::PbEcbs => Box::new(PbEcbs::new(PbConfig {
+            Algo::PbEcbs | Algo::PbEecbs => Box::new(PbEcbs::new(PbConfig {
                 ecbs,
                 threads,
                 alpha: self.alpha.unwrap_or(pb_ecbs::DEFAULT_ALPHA),
@@ -378,7 +407,7 @@ impl SolverSpec {
     /// `pb-ecbs, 2 threads, w = 2, --alpha 4`: for summaries and tables.
     pub fn describe(&self) -> String {
         match self.algo {
-            Algo::Ecbs => format!("{}, {}", self.algo, self.options()),
+            Algo::Ecbs | Algo::Eecbs => format!("{}, {}", self.algo, self.options()),
             _ => {
                 let n = self.threads();
                 format!("{}, {n} thread{}, {}", self.algo, if n == 1 { "" } else { "s" }, self.options())
@@ -430,6 +459,19 @@ mod tests {
     }
 
     #[test]
+    fn the_eecbs_forms_are_their_ecbs_forms_with_the_ees_high_level() {
+        for algo in Algo::ALL {
+            let (base, high) = algo.base();
+            let eecbs = [Algo::Eecbs, Algo::DpEecbs, Algo::PbEecbs].contains(&algo);
+            assert_eq!(high == HighLevel::Ees, eecbs, "{algo}");
+            assert_eq!(high.solver_name(base.name()), algo.name());
+            assert_eq!(base.base(), (base, HighLevel::Focal));
+        }
+        assert_eq!(SolverSpec::of(Algo::Eecbs).threads(), 1);
+        assert_eq!(SolverSpec::of(Algo::Eecbs).describe(), "eecbs, w = 2");
+    }
+
+    #[test]
     fn every_algo_builds_with_its_name() {
         for algo in Algo::ALL {
             let solver = SolverSpec::of(algo).build().unwrap();
@@ -451,6 +493,13 @@ mod tests {
             ("--algo auto --root-cap 0", "--root-cap 0"),
             ("--algo dp-ecbs --min-yield 0.25", "--min-yield 0.25"),
             ("--algo ecbs --root-order index", "--root-order index"),
+            ("--algo eecbs --threads 2", "--threads 2"),
+            ("--algo eecbs --distribution portfolio", "--distribution portfolio"),
+            ("--algo pb-eecbs --distribution portfolio", "--distribution portfolio"),
+            ("--algo dp-eecbs --alpha 4", "--alpha 4"),
+            ("--algo dp-eecbs --distribution random", "--distribution random"),
+            ("--algo dp-eecbs --distribution leader", "--distribution leader"),
+            ("--algo dp-eecbs --distribution deterministic", "--distribution deterministic"),
         ];
         for (args, flag) in cases {
             let spec = parse(args).unwrap();
@@ -469,7 +518,14 @@ mod tests {
         assert_eq!(all.build().unwrap().name(), "pb-ecbs");
         let dp = parse("--algo dp-ecbs --threads 3 --distribution random --seed 5").unwrap();
         assert_eq!(dp.build().unwrap().name(), "dp-ecbs");
-        for algo in ["ecbs", "dp-ecbs", "pb-ecbs", "auto"] {
+        // the EECBS forms take their ECBS forms' knobs (DP-EECBS the portfolio only)
+        let pb = "--threads 2 --alpha 4 --root-batch 1 --root-cap 0 --min-yield 0 --root-order index";
+        assert_eq!(parse(&format!("--algo pb-eecbs {pb}")).unwrap().build().unwrap().name(), "pb-eecbs");
+        let dp = parse("--algo dp-eecbs --threads 3 --distribution portfolio --seed 5").unwrap();
+        assert_eq!(dp.build().unwrap().name(), "dp-eecbs");
+        let e = parse("--algo dp-eecbs --distribution random").unwrap().check().unwrap_err().to_string();
+        assert_eq!(e, "--distribution random: this option is for --algo dp-ecbs only (not dp-eecbs)");
+        for algo in ["ecbs", "dp-ecbs", "pb-ecbs", "auto", "eecbs", "dp-eecbs", "pb-eecbs"] {
             let spec = parse(&format!("--algo {algo} --ll-greed 5 --ll-cap 0 --no-bypass")).unwrap();
             assert!(spec.build().is_ok(), "{algo}");
             for switch in ["on", "off"] {

@@ -134,7 +134,8 @@ impl PbConfig {
     }
 }
 
-/// PB-ECBS. A run's `stats.pb` tells what the parallel phase did.
+/// PB-ECBS (PB-EECBS with `ecbs.high_level` [`ecbs_serial::HighLevel::Ees`]). A run's
+/// `stats.pb` tells what the parallel phase did.
 #[derive(Clone, Debug, Default)]
 pub struct PbEcbs {
     pub config: PbConfig,
@@ -149,7 +150,7 @@ impl PbEcbs {
 
 impl Solver for PbEcbs {
     fn name(&self) -> String {
-        "pb-ecbs".into()
+        self.config.ecbs.high_level.solver_name("pb-ecbs")
     }
 
     fn handoff_slot(&mut self) -> Option<&mut HandoffSlot> {
@@ -191,7 +192,7 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
         root_order: c.root_order,
     };
     let mut hook = ParallelBypass::new(problem, params);
-    let outcome = run_with(&mut ex, budget, stats, &mut hook);
+    let outcome = run_with(&mut ex, c.ecbs.high_level, budget, stats, &mut hook);
     shell::add_counters(stats, &ex);
     let pll = hook.ll_counters();
     stats.ll_expanded += pll.expanded;
