@@ -519,6 +519,33 @@ fn benchmark_instance_solves_and_validates() {
     mapf(&["validate", "-i", &scen, "--solution", &out]).expect(0, &["valid: 50 agents"]);
 }
 
+/// The EECBS forms solve a vendored benchmark, the plan validates, and the result file
+/// and the stats name the solver that ran.
+#[test]
+fn the_eecbs_forms_solve_a_benchmark_and_say_so() {
+    let dir = temp("eecbs");
+    let map = s(&bench_path("maps/maze-32-32-4.map"));
+    let scen = s(&bench_path("scens/maze-32-32-4-random-1.scen"));
+    for (algo, threads) in [("eecbs", "1"), ("dp-eecbs", "2"), ("pb-eecbs", "2")] {
+        let (out, stats) = (s(&dir.join(format!("{algo}.txt"))), s(&dir.join(format!("{algo}.json"))));
+        let mut args = vec!["solve", "-m", &map, "-a", &scen, "-k", "30", "--algo", algo, "-w", "1.2"];
+        if threads != "1" {
+            args.extend(["--threads", threads]);
+        }
+        args.extend(["-o", &out, "--stats", &stats]);
+        mapf(&args).expect(0, &["solved: 30 agents"]);
+        mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &out]).expect(0, &["valid: 30 agents"]);
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(text.contains(&format!("\nsolver={algo}\n")), "{text}");
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        assert_eq!(json["stats"]["solver"], algo, "{json}");
+        let (soc, lb) = (json["stats"]["soc"].as_u64().unwrap(), json["stats"]["lb"].as_u64().unwrap());
+        assert!(soc as f64 <= 1.2 * lb as f64, "{algo}: SOC {soc} over 1.2 * LB {lb}");
+    }
+    mapf(&["solve", "--algo", "dp-eecbs", "--distribution", "random"])
+        .expect(2, &["--distribution random: this option is for --algo dp-ecbs only (not dp-eecbs)"]);
+}
+
 #[test]
 fn generated_instances_solve() {
     let dir = temp("gen");

@@ -18,7 +18,7 @@
 //! mapf-cli --test regression`) and review them; CI runs with `CI=true`, which writes none.
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::{Ecbs, EcbsConfig};
+use ecbs_serial::{Ecbs, EcbsConfig, HighLevel};
 use improve::{ImproveConfig, Improving};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Outcome, SolveReport, Solver, position};
@@ -92,6 +92,17 @@ fn solvers() -> Vec<Entry> {
         // PB-ECBS is deterministic at any thread count; alpha = 1 runs its phase here.
         Entry::all("pb-ecbs-t1", 2.0, || pb(1)),
         Entry::all("pb-ecbs-t2", 2.0, || pb(2)),
+        // EECBS's high level in each form (docs/design.md 2.8).
+        Entry::all("eecbs", 2.0, || Box::new(Ecbs::new(EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() }))),
+        Entry::parallel("dp-eecbs-t2", 2.0, || {
+            let ecbs = EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() };
+            Box::new(DpEcbs::new(DpConfig { ecbs, threads: 2, distribution: Distribution::Portfolio, seed: 0 }))
+        }),
+        Entry::all("pb-eecbs-t2", 2.0, || {
+            let mut config = PbConfig { threads: 2, alpha: 1, ..PbConfig::default() };
+            config.ecbs.high_level = HighLevel::Ees;
+            Box::new(PbEcbs::new(config))
+        }),
         // The improvement after the search, by attempts (no clock), on ECBS's plans.
         Entry::all("ecbs-improved", 2.0, || {
             let config = ImproveConfig { time: Duration::ZERO, max_tries: Some(500), ..ImproveConfig::default() };
