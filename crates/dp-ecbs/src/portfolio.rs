@@ -1,7 +1,8 @@
 //! The portfolio rule of DP-ECBS ([`Distribution::Portfolio`](crate::Distribution)) as a
 //! solver of its own over the serial search: every thread runs serial ECBS's loop
-//! (`ecbs_serial::ecbs::run_with`) on a tree of its own, grown from a copy of thread
-//! 0's root. Thread 0 splits in the configured conflict order (serial ECBS's: the
+//! (`ecbs_serial::ecbs::run_with`, with the configuration's high level: DP-EECBS is
+//! this with `HighLevel::Ees`) on a tree of its own, grown from a copy of thread 0's
+//! root. Thread 0 splits in the configured conflict order (serial ECBS's: the
 //! earliest), thread `i > 0` in an order seeded with `i`. Each tree's own lower bound
 //! certifies its solutions, since its frontier covers every solution, so the first
 //! thread to end its loop (a solution within its bound, its tree exhausted, or a limit)

@@ -206,7 +206,7 @@ fn pb_ecbs_root_and_phase_options() {
     mapf(&["solve", "--algo", "pb-ecbs", "--min-yield", "-0.1"]).expect(2, &["--min-yield", "from 0 to 1"]);
     mapf(&["solve", "--algo", "pb-ecbs", "--root-batch", "0"]).expect(2, &["--root-batch", "at least 1"]);
     mapf(&["solve", "--algo", "pb-ecbs", "--root-order", "random"]).expect(2, &["--root-order", "index, shortest"]);
-    mapf(&["solve", "--root-order", "index"]).expect(2, &["--root-order index", "pb-ecbs only"]);
+    mapf(&["solve", "--root-order", "index"]).expect(2, &["--root-order index", "pb-ecbs or pb-eecbs only"]);
     mapf(&["solve", "--ll-greed", "-1"]).expect(2, &["--ll-greed", "whole number from 0"]);
     // --ll-greed applies to every solver
     mapf(&["solve", "-q", "--ll-greed", "33", "-o", plan.to_str().unwrap()]).expect(0, &[]);
@@ -524,17 +524,17 @@ fn benchmark_instance_solves_and_validates() {
 #[test]
 fn the_eecbs_forms_solve_a_benchmark_and_say_so() {
     let dir = temp("eecbs");
-    let map = s(&bench_path("maps/maze-32-32-4.map"));
-    let scen = s(&bench_path("scens/maze-32-32-4-random-1.scen"));
+    let map = s(&bench_path("maps/random-32-32-20.map"));
+    let scen = s(&bench_path("scens/random-32-32-20-random-1.scen"));
     for (algo, threads) in [("eecbs", "1"), ("dp-eecbs", "2"), ("pb-eecbs", "2")] {
         let (out, stats) = (s(&dir.join(format!("{algo}.txt"))), s(&dir.join(format!("{algo}.json"))));
-        let mut args = vec!["solve", "-m", &map, "-a", &scen, "-k", "30", "--algo", algo, "-w", "1.2"];
+        let mut args = vec!["solve", "-m", &map, "-a", &scen, "-k", "50", "--algo", algo, "-w", "1.2"];
         if threads != "1" {
             args.extend(["--threads", threads]);
         }
         args.extend(["-o", &out, "--stats", &stats]);
-        mapf(&args).expect(0, &["solved: 30 agents"]);
-        mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &out]).expect(0, &["valid: 30 agents"]);
+        mapf(&args).expect(0, &["solved: 50 agents"]);
+        mapf(&["validate", "-m", &map, "-a", &scen, "--solution", &out]).expect(0, &["valid: 50 agents"]);
         let text = std::fs::read_to_string(&out).unwrap();
         assert!(text.contains(&format!("\nsolver={algo}\n")), "{text}");
         let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();

@@ -8,7 +8,7 @@
 //! clock.
 
 use mapf_core::validate::validate;
-use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport};
+use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver};
 use mapf_solvers::{Algo, SolverSpec};
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 use std::cell::RefCell;
@@ -104,7 +104,7 @@ fn runner(cases: u32) -> TestRunner {
 #[test]
 fn eecbs_keeps_the_bounds_against_the_exact_solver() {
     let tally = RefCell::new(Tally::default());
-    let result = runner(120).run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| {
+    let result = runner(400).run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| {
         let inst = case.instance();
         let exact = ExactSolver.solve(&inst, &Budget::unlimited());
         let opt = match &exact.outcome {
@@ -145,7 +145,7 @@ fn eecbs_keeps_the_bounds_against_the_exact_solver() {
 #[test]
 fn eecbs_keeps_plans_valid_and_bounded_with_more_agents() {
     let tally = RefCell::new(Tally::default());
-    let result = runner(25).run(&cases(6..=8, 0.8, 2..=10, true), |case| {
+    let result = runner(80).run(&cases(6..=8, 0.8, 2..=10, true), |case| {
         let inst = case.instance();
         let mut t = tally.borrow_mut();
         t.cases += 1;

@@ -6,6 +6,8 @@
 //! one ECBS loop, with [`bypass::ParallelBypass`] as its `BeforeExpand` step: every
 //! popped node with at least `alpha` conflicts first goes through bypass rounds, then
 //! the normal ECBS step (goal test, split or serial bypass) runs on what is left.
+//! PB-EECBS is the same with EECBS's high level (`ecbs_serial::HighLevel::Ees` in
+//! `PbConfig::ecbs`): only which node is popped changes.
 //!
 //! A round:
 //! 1. **Choose** ([`select`]): greedily, over the node's conflicts in `(t, a, b)` order
