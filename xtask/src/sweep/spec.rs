@@ -790,6 +790,8 @@ alpha = 4
                 "dense-quick",
                 "dense-threads",
                 "dp-targets",
+                "eecbs",
+                "eecbs-quick",
                 "improve",
                 "improve-warehouse",
                 "large",
