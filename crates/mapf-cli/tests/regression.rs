@@ -93,7 +93,9 @@ fn solvers() -> Vec<Entry> {
         Entry::all("pb-ecbs-t1", 2.0, || pb(1)),
         Entry::all("pb-ecbs-t2", 2.0, || pb(2)),
         // EECBS's high level in each form (docs/design.md 2.8).
-        Entry::all("eecbs", 2.0, || Box::new(Ecbs::new(EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() }))),
+        Entry::all("eecbs", 2.0, || {
+            Box::new(Ecbs::new(EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() }))
+        }),
         Entry::parallel("dp-eecbs-t2", 2.0, || {
             let ecbs = EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() };
             Box::new(DpEcbs::new(DpConfig { ecbs, threads: 2, distribution: Distribution::Portfolio, seed: 0 }))

@@ -154,7 +154,8 @@ fn eecbs_keeps_plans_valid_and_bounded_with_more_agents() {
                 let r = solve(&spec, &inst, CAP);
                 if what == "eecbs" {
                     let again = solve(&spec, &inst, CAP);
-                    if r.outcome.solution() != again.outcome.solution() || r.stats.hl_expanded != again.stats.hl_expanded
+                    if r.outcome.solution() != again.outcome.solution()
+                        || r.stats.hl_expanded != again.stats.hl_expanded
                     {
                         return fail(format!("w {w}: two serial EECBS runs differ"));
                     }
