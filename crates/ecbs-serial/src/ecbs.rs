@@ -190,10 +190,29 @@ trait Frontier: PushNode {
     fn free(self);
 }
 
+/// The [`Frontier`] methods both queues have under the same names.
+macro_rules! same_named {
+    () => {
+        fn lb_min(&mut self) -> Option<u64> {
+            Self::lb_min(self)
+        }
+
+        fn len(&self) -> usize {
+            Self::len(self)
+        }
+
+        fn overhead_bytes(&self) -> u64 {
+            Self::overhead_bytes(self)
+        }
+
+        fn free(self) {
+            Self::free(self)
+        }
+    };
+}
+
 impl Frontier for FocalQueue<HlNode> {
-    fn lb_min(&mut self) -> Option<u64> {
-        FocalQueue::lb_min(self)
-    }
+    same_named!();
 
     fn pop_next(&mut self, threshold: u64) -> HlNode {
         self.set_threshold(threshold);
@@ -203,24 +222,10 @@ impl Frontier for FocalQueue<HlNode> {
     }
 
     fn learn(&mut self, _: (u64, u64), _: &[HlNode]) {}
-
-    fn len(&self) -> usize {
-        FocalQueue::len(self)
-    }
-
-    fn overhead_bytes(&self) -> u64 {
-        FocalQueue::overhead_bytes(self)
-    }
-
-    fn free(self) {
-        FocalQueue::free(self)
-    }
 }
 
 impl Frontier for EesQueue<HlNode> {
-    fn lb_min(&mut self) -> Option<u64> {
-        EesQueue::lb_min(self)
-    }
+    same_named!();
 
     fn pop_next(&mut self, threshold: u64) -> HlNode {
         self.pop(threshold).expect("queue is not empty").0
@@ -231,18 +236,6 @@ impl Frontier for EesQueue<HlNode> {
         if let Some(best) = children.iter().min_by_key(|c| (c.conflicts.len(), c.cost)) {
             EesQueue::learn(self, parent, (best.cost, best.conflicts.len() as u64));
         }
-    }
-
-    fn len(&self) -> usize {
-        EesQueue::len(self)
-    }
-
-    fn overhead_bytes(&self) -> u64 {
-        EesQueue::overhead_bytes(self)
-    }
-
-    fn free(self) {
-        EesQueue::free(self)
     }
 }
 

@@ -15,6 +15,7 @@
 //! (`floor(w * LB_min)`), else OPEN's head if its cost is, else CLEANUP's head. Heap
 //! entries are deleted lazily, by a sequence number per slot.
 
+use crate::queue::{self, Slots};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -22,9 +23,6 @@ use std::collections::BinaryHeap;
 /// removes no conflict, and `d / (1 - eps_d)` would be infinite; capped here it is
 /// `100 * d`.
 pub const MAX_EPS_D: f64 = 0.99;
-
-/// Slots from which [`EesQueue::free`] frees in the background.
-const REAP_FROM: usize = 4096;
 
 /// The running averages of the one-step errors, from which `h_hat` is estimated.
 ///
@@ -85,7 +83,6 @@ pub enum Pick {
 #[derive(Debug)]
 struct Slot<T> {
     item: T,
-    seq: u64,
     cost: u64,
     conflicts: u64,
     /// `f_hat` as [`key`] bits.
@@ -99,12 +96,16 @@ fn key(f: f64) -> u64 {
     f.to_bits()
 }
 
+/// An entry `(key, seq, slot)`'s sequence number and slot.
+fn seq_slot<K>((_, seq, idx): (K, u64, usize)) -> (u64, usize) {
+    (seq, idx)
+}
+
 /// CLEANUP, OPEN and FOCAL over items with a lower bound, a cost and a conflict count.
 #[derive(Debug)]
 pub struct EesQueue<T> {
     w: f64,
-    slots: Vec<Option<Slot<T>>>,
-    free: Vec<usize>,
+    slots: Slots<Slot<T>>,
     /// `(lb, seq, slot)`.
     cleanup: BinaryHeap<Reverse<(u64, u64, usize)>>,
     /// `(f_hat, seq, slot)`.
@@ -117,8 +118,6 @@ pub struct EesQueue<T> {
     /// [`EesQueue::pop`].
     bound: f64,
     estimate: Estimate,
-    seq: u64,
-    len: usize,
 }
 
 impl<T> EesQueue<T> {
@@ -126,25 +125,22 @@ impl<T> EesQueue<T> {
     pub fn new(w: f64) -> Self {
         EesQueue {
             w,
-            slots: Vec::new(),
-            free: Vec::new(),
+            slots: Slots::default(),
             cleanup: BinaryHeap::new(),
             open: BinaryHeap::new(),
             pending: BinaryHeap::new(),
             focal: BinaryHeap::new(),
             bound: 0.0,
             estimate: Estimate::default(),
-            seq: 0,
-            len: 0,
         }
     }
 
     pub fn len(&self) -> usize {
-        self.len
+        self.slots.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.len() == 0
     }
 
     /// The estimate pushes use.
@@ -162,19 +158,8 @@ impl<T> EesQueue<T> {
     /// (the final tie-break: older first).
     pub fn push(&mut self, item: T, lb: u64, cost: u64, conflicts: u64) -> u64 {
         let f = cost as f64 + self.estimate.h_hat(conflicts);
-        let (seq, f_hat, in_focal) = (self.seq, key(f), f <= self.bound);
-        self.seq += 1;
-        let slot = Slot { item, seq, cost, conflicts, f_hat, in_focal };
-        let idx = match self.free.pop() {
-            Some(i) => {
-                self.slots[i] = Some(slot);
-                i
-            }
-            None => {
-                self.slots.push(Some(slot));
-                self.slots.len() - 1
-            }
-        };
+        let (f_hat, in_focal) = (key(f), f <= self.bound);
+        let (seq, idx) = self.slots.insert(Slot { item, cost, conflicts, f_hat, in_focal });
         self.cleanup.push(Reverse((lb, seq, idx)));
         self.open.push(Reverse((f_hat, seq, idx)));
         if in_focal {
@@ -182,36 +167,19 @@ impl<T> EesQueue<T> {
         } else {
             self.pending.push(Reverse((f_hat, seq, idx)));
         }
-        self.len += 1;
         seq
-    }
-
-    /// The slot at the head of `heap` once its dead entries are dropped.
-    fn head<K: Ord + Copy>(
-        slots: &[Option<Slot<T>>],
-        heap: &mut BinaryHeap<Reverse<K>>,
-        at: impl Fn(K) -> (u64, usize),
-    ) -> Option<usize> {
-        while let Some(&Reverse(k)) = heap.peek() {
-            let (seq, idx) = at(k);
-            if matches!(&slots[idx], Some(s) if s.seq == seq) {
-                return Some(idx);
-            }
-            heap.pop();
-        }
-        None
     }
 
     /// The smallest lower bound among the items, or `None` when empty.
     pub fn lb_min(&mut self) -> Option<u64> {
-        Self::head(&self.slots, &mut self.cleanup, |(_, s, i)| (s, i))?;
+        self.slots.head(&mut self.cleanup, seq_slot)?;
         self.cleanup.peek().map(|&Reverse((lb, _, _))| lb)
     }
 
     /// The smallest `f_hat` among the items, or `None` when empty.
     pub fn f_hat_min(&mut self) -> Option<f64> {
-        let idx = Self::head(&self.slots, &mut self.open, |(_, s, i)| (s, i))?;
-        Some(f64::from_bits(self.slots[idx].as_ref().expect("live").f_hat))
+        let idx = self.slots.head(&mut self.open, seq_slot)?;
+        Some(f64::from_bits(self.slots.at(idx).f_hat))
     }
 
     /// Admits the pending items with `f_hat <= bound` to FOCAL.
@@ -222,21 +190,13 @@ impl<T> EesQueue<T> {
                 break;
             }
             self.pending.pop();
-            if let Some(s) = self.slots[idx].as_mut()
-                && s.seq == seq
+            if let Some(s) = self.slots.get_mut(idx, seq)
                 && !s.in_focal
             {
                 s.in_focal = true;
                 self.focal.push(Reverse((s.conflicts, s.f_hat, seq, idx)));
             }
         }
-    }
-
-    fn take(&mut self, idx: usize) -> T {
-        let s = self.slots[idx].take().expect("live slot");
-        self.free.push(idx);
-        self.len -= 1;
-        s.item
     }
 
     /// Pops by EES's rule, with `threshold` the largest cost the caller may take
@@ -247,32 +207,25 @@ impl<T> EesQueue<T> {
     pub fn pop(&mut self, threshold: u64) -> Option<(T, Pick)> {
         let f_min = self.f_hat_min()?;
         self.admit(self.w * f_min);
-        let cost = |slots: &[Option<Slot<T>>], idx: usize| slots[idx].as_ref().expect("live").cost;
-        if let Some(idx) = Self::head(&self.slots, &mut self.focal, |(_, _, s, i)| (s, i))
-            && cost(&self.slots, idx) <= threshold
-        {
-            return Some((self.take(idx), Pick::Focal));
+        let focal = self.slots.head(&mut self.focal, |(_, _, s, i)| (s, i));
+        let open = self.slots.head(&mut self.open, seq_slot);
+        for (head, pick) in [(focal, Pick::Focal), (open, Pick::Open)] {
+            if let Some(i) = head
+                && self.slots.at(i).cost <= threshold
+            {
+                return Some((self.slots.take(i).item, pick));
+            }
         }
-        let idx = Self::head(&self.slots, &mut self.open, |(_, s, i)| (s, i)).expect("not empty");
-        if cost(&self.slots, idx) <= threshold {
-            return Some((self.take(idx), Pick::Open));
-        }
-        let idx = Self::head(&self.slots, &mut self.cleanup, |(_, s, i)| (s, i)).expect("not empty");
-        Some((self.take(idx), Pick::Cleanup))
+        let item = self.slots.pop(&mut self.cleanup, seq_slot).expect("not empty").item;
+        Some((item, Pick::Cleanup))
     }
 
     /// Estimated bytes of the queue's own tables beyond the items it holds, counted as
     /// `FocalQueue::overhead_bytes` counts its own: slots, empty slots and the four
     /// heaps' entries in use (deleted lazily, so there may be more of them than items).
     pub fn overhead_bytes(&self) -> u64 {
-        let slot = std::mem::size_of::<Option<Slot<T>>>();
-        let item = std::mem::size_of::<T>();
-        let triple = std::mem::size_of::<Reverse<(u64, u64, usize)>>();
-        let bytes = self.slots.len() * slot - self.len * item
-            + self.free.len() * std::mem::size_of::<usize>()
-            + (self.cleanup.len() + self.open.len() + self.pending.len()) * triple
-            + self.focal.len() * std::mem::size_of::<Reverse<(u64, u64, u64, usize)>>();
-        bytes as u64
+        let triples = self.cleanup.len() + self.open.len() + self.pending.len();
+        self.slots.overhead_bytes(std::mem::size_of::<T>(), triples, self.focal.len())
     }
 
     /// Gives the queue back to the allocator, a large one on the background thread of
@@ -281,9 +234,8 @@ impl<T> EesQueue<T> {
     where
         T: Send + 'static,
     {
-        if self.slots.len() >= REAP_FROM {
-            crate::reap::drop_later(self);
-        }
+        let large = self.slots.is_large();
+        queue::free(self, large);
     }
 }
 
@@ -300,24 +252,26 @@ mod tests {
         q
     }
 
-    #[test]
-    fn the_focal_head_is_taken_when_its_cost_is_within_the_threshold() {
+    /// Three items with `w = 1.5` and `h_hat = 2 * d`: f_hat a 10 + 8 = 18, b 12 + 2 =
+    /// 14, c 20 + 0 = 20, so FOCAL (`f_hat <= 21`) holds all three, c at its head.
+    fn three() -> EesQueue<&'static str> {
         let mut q = learned(1.5);
-        // f_hat: a 10 + 8 = 18, b 12 + 2 = 14, c 20 + 0 = 20
         q.push("a", 10, 10, 4);
         q.push("b", 11, 12, 1);
         q.push("c", 12, 20, 0);
         assert_eq!(q.f_hat_min(), Some(14.0));
-        // FOCAL = f_hat <= 21: c has the fewest conflicts and costs 20 <= 20
-        assert_eq!(q.pop(20), Some(("c", Pick::Focal)));
+        q
+    }
+
+    #[test]
+    fn the_focal_head_is_taken_when_its_cost_is_within_the_threshold() {
+        // c has the fewest conflicts and costs 20 <= 20
+        assert_eq!(three().pop(20), Some(("c", Pick::Focal)));
     }
 
     #[test]
     fn the_open_head_is_taken_when_focals_costs_too_much() {
-        let mut q = learned(1.5);
-        q.push("a", 10, 10, 4);
-        q.push("b", 11, 12, 1);
-        q.push("c", 12, 20, 0);
+        let mut q = three();
         // c (FOCAL's head) costs over 15; b has the smallest f_hat and costs 12
         assert_eq!(q.pop(15), Some(("b", Pick::Open)));
         // then: FOCAL's head c still too dear, OPEN's head a (18) costs 10

@@ -7,13 +7,146 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-/// Slots from which [`FocalQueue::free`] frees in the background.
+/// Slots from which a queue's `free` frees in the background.
 const REAP_FROM: usize = 4096;
+
+/// The items of a queue whose heap entries are deleted lazily: one slot per item, reused
+/// once emptied, each tagged with its item's sequence number (every heap's final
+/// tie-break: older first), so that an entry naming `(seq, slot)` is live while the slot
+/// holds that number. [`FocalQueue`] and [`crate::ees::EesQueue`] keep their items here.
+#[derive(Debug)]
+pub(crate) struct Slots<S> {
+    slots: Vec<Option<(u64, S)>>,
+    free: Vec<usize>,
+    seq: u64,
+    len: usize,
+}
+
+impl<S> Default for Slots<S> {
+    fn default() -> Self {
+        Slots { slots: Vec::new(), free: Vec::new(), seq: 0, len: 0 }
+    }
+}
+
+impl<S> Slots<S> {
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Stores `s` under the next sequence number; returns the number and the slot.
+    pub(crate) fn insert(&mut self, s: S) -> (u64, usize) {
+        let seq = self.seq;
+        self.seq += 1;
+        let idx = match self.free.pop() {
+            Some(i) => {
+                self.slots[i] = Some((seq, s));
+                i
+            }
+            None => {
+                self.slots.push(Some((seq, s)));
+                self.slots.len() - 1
+            }
+        };
+        self.len += 1;
+        (seq, idx)
+    }
+
+    /// The item of entry `(seq, idx)` if the entry is live.
+    pub(crate) fn get(&self, idx: usize, seq: u64) -> Option<&S> {
+        match &self.slots[idx] {
+            Some((s, item)) if *s == seq => Some(item),
+            _ => None,
+        }
+    }
+
+    /// [`Slots::get`], mutable.
+    pub(crate) fn get_mut(&mut self, idx: usize, seq: u64) -> Option<&mut S> {
+        match &mut self.slots[idx] {
+            Some((s, item)) if *s == seq => Some(item),
+            _ => None,
+        }
+    }
+
+    /// The item in slot `idx`, which must be live.
+    pub(crate) fn at(&self, idx: usize) -> &S {
+        &self.slots[idx].as_ref().expect("live slot").1
+    }
+
+    /// Empties slot `idx`, which must be live.
+    pub(crate) fn take(&mut self, idx: usize) -> S {
+        let (_, s) = self.slots[idx].take().expect("live slot");
+        self.free.push(idx);
+        self.len -= 1;
+        s
+    }
+
+    /// Drops the dead entries on top of `heap` and returns the live head's slot; `at`
+    /// reads an entry's `(seq, slot)`.
+    pub(crate) fn head<K: Ord + Copy>(
+        &self,
+        heap: &mut BinaryHeap<Reverse<K>>,
+        at: impl Fn(K) -> (u64, usize),
+    ) -> Option<usize> {
+        while let Some(&Reverse(k)) = heap.peek() {
+            let (seq, idx) = at(k);
+            if self.get(idx, seq).is_some() {
+                return Some(idx);
+            }
+            heap.pop();
+        }
+        None
+    }
+
+    /// Pops `heap`'s live head and empties its slot.
+    pub(crate) fn pop<K: Ord + Copy>(
+        &mut self,
+        heap: &mut BinaryHeap<Reverse<K>>,
+        at: impl Fn(K) -> (u64, usize),
+    ) -> Option<S> {
+        let idx = self.head(heap, at)?;
+        heap.pop();
+        Some(self.take(idx))
+    }
+
+    /// Estimated bytes of a queue's tables beyond `item` bytes per item held: every
+    /// slot's tag and keys, the empty slots, the free list, and the queue's heap entries,
+    /// `triples` of `(key, seq, slot)` and `quads` of `(conflicts, key, seq, slot)`
+    /// (deleted lazily, so there may be more of them than items). Entries in use, not
+    /// capacities: a large table's unused capacity is address space the system has not
+    /// given memory to yet.
+    pub(crate) fn overhead_bytes(&self, item: usize, triples: usize, quads: usize) -> u64 {
+        let bytes = self.slots.len() * std::mem::size_of::<Option<(u64, S)>>() - self.len * item
+            + self.free.len() * std::mem::size_of::<usize>()
+            + triples * std::mem::size_of::<Reverse<(u64, u64, usize)>>()
+            + quads * std::mem::size_of::<Reverse<(u64, u64, u64, usize)>>();
+        bytes as u64
+    }
+
+    /// Whether a queue of these slots is worth freeing in the background ([`free`]).
+    pub(crate) fn is_large(&self) -> bool {
+        self.slots.len() >= REAP_FROM
+    }
+
+    /// Removes and returns every item, in slot order.
+    pub(crate) fn drain(&mut self) -> impl Iterator<Item = S> + '_ {
+        self.free.clear();
+        self.len = 0;
+        self.slots.drain(..).flatten().map(|(_, s)| s)
+    }
+}
+
+/// Gives `queue` back to the allocator: on the background thread of [`crate::reap`]
+/// when it is `large` ([`Slots::is_large`]), so that a search that stops does not spend
+/// its time freeing.
+pub(crate) fn free<Q: Send + 'static>(queue: Q, large: bool) {
+    if large {
+        crate::reap::drop_later(queue);
+    }
+}
 
 #[derive(Debug)]
 struct Slot<T> {
     item: T,
-    seq: u64,
     cost: u64,
     conflicts: u64,
     in_focal: bool,
@@ -22,27 +155,24 @@ struct Slot<T> {
 /// OPEN and FOCAL over items with a lower bound, a cost and a conflict count.
 #[derive(Debug)]
 pub struct FocalQueue<T> {
-    slots: Vec<Option<Slot<T>>>,
-    free: Vec<usize>,
+    slots: Slots<Slot<T>>,
+    /// `(lb, seq, slot)`.
     open: BinaryHeap<Reverse<(u64, u64, usize)>>,
+    /// The items not in FOCAL, `(cost, seq, slot)`.
     pending: BinaryHeap<Reverse<(u64, u64, usize)>>,
+    /// `(conflicts, cost, seq, slot)`.
     focal: BinaryHeap<Reverse<(u64, u64, u64, usize)>>,
     threshold: u64,
-    seq: u64,
-    len: usize,
 }
 
 impl<T> Default for FocalQueue<T> {
     fn default() -> Self {
         FocalQueue {
-            slots: Vec::new(),
-            free: Vec::new(),
+            slots: Slots::default(),
             open: BinaryHeap::new(),
             pending: BinaryHeap::new(),
             focal: BinaryHeap::new(),
             threshold: 0,
-            seq: 0,
-            len: 0,
         }
     }
 }
@@ -53,52 +183,30 @@ impl<T> FocalQueue<T> {
     }
 
     pub fn len(&self) -> usize {
-        self.len
+        self.slots.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.len() == 0
     }
 
     /// Adds an item; returns its sequence number (the final tie-break: older first).
     pub fn push(&mut self, item: T, lb: u64, cost: u64, conflicts: u64) -> u64 {
-        let seq = self.seq;
-        self.seq += 1;
         let in_focal = cost <= self.threshold;
-        let slot = Slot { item, seq, cost, conflicts, in_focal };
-        let idx = match self.free.pop() {
-            Some(i) => {
-                self.slots[i] = Some(slot);
-                i
-            }
-            None => {
-                self.slots.push(Some(slot));
-                self.slots.len() - 1
-            }
-        };
+        let (seq, idx) = self.slots.insert(Slot { item, cost, conflicts, in_focal });
         self.open.push(Reverse((lb, seq, idx)));
         if in_focal {
             self.focal.push(Reverse((conflicts, cost, seq, idx)));
         } else {
             self.pending.push(Reverse((cost, seq, idx)));
         }
-        self.len += 1;
         seq
-    }
-
-    fn live(&self, idx: usize, seq: u64) -> bool {
-        matches!(&self.slots[idx], Some(s) if s.seq == seq)
     }
 
     /// The smallest lower bound among the items, or `None` when empty.
     pub fn lb_min(&mut self) -> Option<u64> {
-        while let Some(&Reverse((lb, seq, idx))) = self.open.peek() {
-            if self.live(idx, seq) {
-                return Some(lb);
-            }
-            self.open.pop();
-        }
-        None
+        self.slots.head(&mut self.open, |(_, s, i)| (s, i))?;
+        self.open.peek().map(|&Reverse((lb, _, _))| lb)
     }
 
     /// Sets the cost threshold of FOCAL. Raising it admits pending items; lowering it
@@ -107,13 +215,11 @@ impl<T> FocalQueue<T> {
         if threshold < self.threshold {
             let entries: Vec<_> = std::mem::take(&mut self.focal).into_vec();
             for Reverse((conflicts, cost, seq, idx)) in entries {
-                if !self.live(idx, seq) {
-                    continue;
-                }
+                let Some(s) = self.slots.get_mut(idx, seq) else { continue };
                 if cost <= threshold {
                     self.focal.push(Reverse((conflicts, cost, seq, idx)));
                 } else {
-                    self.slots[idx].as_mut().expect("live").in_focal = false;
+                    s.in_focal = false;
                     self.pending.push(Reverse((cost, seq, idx)));
                 }
             }
@@ -124,8 +230,7 @@ impl<T> FocalQueue<T> {
                 break;
             }
             self.pending.pop();
-            if let Some(s) = self.slots[idx].as_mut()
-                && s.seq == seq
+            if let Some(s) = self.slots.get_mut(idx, seq)
                 && !s.in_focal
             {
                 s.in_focal = true;
@@ -134,45 +239,22 @@ impl<T> FocalQueue<T> {
         }
     }
 
-    fn take(&mut self, idx: usize) -> T {
-        let s = self.slots[idx].take().expect("live slot");
-        self.free.push(idx);
-        self.len -= 1;
-        s.item
-    }
-
     /// Pops the best item of FOCAL (fewest conflicts, then cost, then oldest).
     pub fn pop_focal(&mut self) -> Option<T> {
-        while let Some(Reverse((_, _, seq, idx))) = self.focal.pop() {
-            if self.live(idx, seq) {
-                return Some(self.take(idx));
-            }
-        }
-        None
+        self.slots.pop(&mut self.focal, |(_, _, s, i)| (s, i)).map(|s| s.item)
     }
 
     /// Pops the item with the smallest lower bound (oldest first among ties).
     pub fn pop_open(&mut self) -> Option<T> {
-        while let Some(Reverse((_, seq, idx))) = self.open.pop() {
-            if self.live(idx, seq) {
-                return Some(self.take(idx));
-            }
-        }
-        None
+        self.slots.pop(&mut self.open, |(_, s, i)| (s, i)).map(|s| s.item)
     }
 
     /// Estimated bytes of the queue's own tables beyond the items it holds: every slot's
     /// bookkeeping, the empty slots, and the three heaps' entries (deleted lazily, so
-    /// there may be more of them than items). Entries in use, not capacities: a large
-    /// table's unused capacity is address space the system has not given memory to yet.
+    /// there may be more of them than items).
     pub fn overhead_bytes(&self) -> u64 {
-        let slot = std::mem::size_of::<Option<Slot<T>>>();
-        let item = std::mem::size_of::<T>();
-        let bytes = self.slots.len() * slot - self.len * item
-            + self.free.len() * std::mem::size_of::<usize>()
-            + (self.open.len() + self.pending.len()) * std::mem::size_of::<Reverse<(u64, u64, usize)>>()
-            + self.focal.len() * std::mem::size_of::<Reverse<(u64, u64, u64, usize)>>();
-        bytes as u64
+        let triples = self.open.len() + self.pending.len();
+        self.slots.overhead_bytes(std::mem::size_of::<T>(), triples, self.focal.len())
     }
 
     /// Gives the queue back to the allocator: a large one on the background thread of
@@ -181,9 +263,8 @@ impl<T> FocalQueue<T> {
     where
         T: Send + 'static,
     {
-        if self.slots.len() >= REAP_FROM {
-            crate::reap::drop_later(self);
-        }
+        let large = self.slots.is_large();
+        free(self, large);
     }
 
     /// Removes and returns every item (for handing work to another thread).
@@ -191,9 +272,7 @@ impl<T> FocalQueue<T> {
         self.open.clear();
         self.pending.clear();
         self.focal.clear();
-        self.free.clear();
-        self.len = 0;
-        self.slots.drain(..).flatten().map(|s| s.item).collect()
+        self.slots.drain().map(|s| s.item).collect()
     }
 }
 

@@ -7,12 +7,11 @@
 //! and within `w * LB`, and serial EECBS repeats exactly. Expansion caps only, never the
 //! clock.
 
-use mapf_core::validate::validate;
-use mapf_core::{Budget, Instance, Limit, Outcome, SolveReport, Solver};
+use mapf_core::{Budget, Instance, Outcome, SolveReport};
 use mapf_solvers::{Algo, SolverSpec};
-use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::{TestCaseError, TestRunner};
 use std::cell::RefCell;
-use test_support::reference::{ExactSolver, MAX_AGENTS};
+use test_support::reference::MAX_AGENTS;
 use test_support::tiny::cases;
 
 /// High-level expansions of a run on a solvable (or unknown) instance, and on one the
@@ -65,39 +64,21 @@ fn solve(spec: &SolverSpec, inst: &Instance, cap: u64) -> SolveReport {
     report
 }
 
-/// Checks one report against the optimum `opt` (`None`: infeasible; `Some(lb)` with the
-/// run's own LB where there is no exact solver).
+/// Checks one report against the optimum `opt` (`None`: infeasible; the run's own LB
+/// where there is no exact solver), and that the stats' SOC is the plan's.
 fn check(inst: &Instance, what: &str, w: f64, r: &SolveReport, opt: Option<u64>) -> Result<(), TestCaseError> {
-    match (&r.outcome, opt) {
-        (Outcome::Solved(sol), Some(opt)) => {
-            let violations = validate(inst, sol);
-            if !violations.is_empty() {
-                let shown: Vec<String> = violations.iter().map(ToString::to_string).collect();
-                return fail(format!("{what} w {w}: invalid plan: {}; paths {:?}", shown.join("; "), sol.paths));
-            }
-            let soc = sol.soc(&inst.goals).expect("a valid plan ends on the goals");
-            let Some(lb) = r.stats.lb else { return fail(format!("{what} w {w}: solved without a lower bound")) };
-            let within = |x: u64| (soc as f64) <= w * x as f64 + 1e-9;
-            if lb > opt || !within(lb) || !within(opt) || r.stats.soc != Some(soc) {
-                return fail(format!("{what} w {w}: SOC {soc}, LB {lb}, OPT {opt}: a bound is broken"));
-            }
-            Ok(())
+    test_support::check_against_optimum(inst, w, &r.outcome, r.stats.lb, opt)
+        .or_else(|e| fail(format!("{what} w {w}: {e}")))?;
+    match r.outcome.solution() {
+        Some(sol) if sol.soc(&inst.goals) != r.stats.soc => {
+            fail(format!("{what} w {w}: the stats' SOC is not the plan's"))
         }
-        (Outcome::Solved(sol), None) => fail(format!("{what} w {w}: a plan {:?} of an infeasible instance", sol.paths)),
-        (Outcome::Infeasible(why), Some(opt)) => fail(format!("{what} w {w}: Infeasible ({why:?}) but OPT is {opt}")),
-        (Outcome::Infeasible(_) | Outcome::ResourceLimit(Limit::Expansions), _) => Ok(()),
-        (other, _) => fail(format!("{what} w {w}: unexpected outcome {other:?}")),
+        _ => Ok(()),
     }
 }
 
 fn runner(cases: u32) -> TestRunner {
-    TestRunner::new(Config {
-        cases,
-        failure_persistence: None,
-        max_shrink_iters: 100,
-        rng_seed: RngSeed::Random,
-        ..Config::default()
-    })
+    test_support::fresh_runner(cases)
 }
 
 /// Random tiny maps, 1-3 agents anywhere (some infeasible), against the exact solver.
@@ -106,17 +87,11 @@ fn eecbs_keeps_the_bounds_against_the_exact_solver() {
     let tally = RefCell::new(Tally::default());
     let result = runner(400).run(&cases(2..=5, 0.8, 1..=MAX_AGENTS, false), |case| {
         let inst = case.instance();
-        let exact = ExactSolver.solve(&inst, &Budget::unlimited());
-        let opt = match &exact.outcome {
-            Outcome::Solved(_) => exact.stats.soc,
-            Outcome::Infeasible(_) => None,
-            other => return fail(format!("the exact solver did not finish: {other:?}")),
-        };
-        let cap = if opt.is_some() { CAP } else { SMALL_CAP };
+        let opt = test_support::optimum(&inst).or_else(fail)?;
         let mut t = tally.borrow_mut();
-        t.cases += 1;
-        t.exact_solved += u64::from(opt.is_some());
+        (t.cases, t.exact_solved) = (t.cases + 1, t.exact_solved + u64::from(opt.is_some()));
         for w in WS {
+            let cap = if opt.is_some() { CAP } else { SMALL_CAP };
             for (what, spec) in solvers(w) {
                 let r = solve(&spec, &inst, cap);
                 check(&inst, &what, w, &r, opt)?;
@@ -131,10 +106,7 @@ fn eecbs_keeps_the_bounds_against_the_exact_solver() {
         Ok(())
     });
     let t = tally.into_inner();
-    eprintln!("eecbs against the exact solver: {t:#?}");
-    if let Err(e) = result {
-        panic!("{e}");
-    }
+    test_support::settle("eecbs against the exact solver", &t, result);
     assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
     let share = t.capped as f64 / t.solvable_runs.max(1) as f64;
     assert!(share <= MAX_CAPPED_SHARE, "{} of {} runs hit the cap: {t:?}", t.capped, t.solvable_runs);
@@ -168,9 +140,6 @@ fn eecbs_keeps_plans_valid_and_bounded_with_more_agents() {
         Ok(())
     });
     let t = tally.into_inner();
-    eprintln!("eecbs with more agents: {t:#?}");
-    if let Err(e) = result {
-        panic!("{e}");
-    }
+    test_support::settle("eecbs with more agents", &t, result);
     assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
 }

@@ -12,11 +12,10 @@
 
 use ecbs_serial::ecbs::{EcbsConfig, run};
 use ecbs_serial::{Problem, Reasoning, shell};
-use mapf_core::validate::validate;
 use mapf_core::{Budget, Instance, Limit, Outcome, Solver, Stats};
 use mapf_solvers::{Algo, SolverSpec};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::{TestCaseError, TestRunner};
 use std::cell::RefCell;
 use std::sync::Arc;
 use test_support::reference::ExactSolver;
@@ -157,37 +156,13 @@ fn check(
     lb: Option<u64>,
     opt: Option<u64>,
 ) -> Result<(), TestCaseError> {
-    match (outcome, opt) {
-        (Outcome::Solved(sol), Some(opt)) => {
-            let violations = validate(inst, sol);
-            if !violations.is_empty() {
-                let shown: Vec<String> = violations.iter().map(ToString::to_string).collect();
-                return fail(format!("{what} w {w}: invalid plan: {}; paths {:?}", shown.join("; "), sol.paths));
-            }
-            let soc = sol.soc(&inst.goals).expect("a valid plan ends on the goals");
-            let Some(lb) = lb else { return fail(format!("{what} w {w}: solved without a lower bound")) };
-            let bound = |x: u64| (soc as f64) <= w * x as f64 + 1e-9;
-            if lb > opt || !bound(lb) || !bound(opt) {
-                return fail(format!("{what} w {w}: SOC {soc}, LB {lb}, OPT {opt}: a bound is broken"));
-            }
-            Ok(())
-        }
-        (Outcome::Solved(sol), None) => fail(format!("{what} w {w}: a plan {:?} of an infeasible instance", sol.paths)),
-        (Outcome::Infeasible(why), Some(opt)) => fail(format!("{what} w {w}: Infeasible ({why:?}) but OPT is {opt}")),
-        (Outcome::Infeasible(_) | Outcome::ResourceLimit(Limit::Expansions), _) => Ok(()),
-        (other, _) => fail(format!("{what} w {w}: unexpected outcome {other:?}")),
-    }
+    test_support::check_against_optimum(inst, w, outcome, lb, opt).or_else(|e| fail(format!("{what} w {w}: {e}")))
 }
 
 /// Every solver with `reasoning` against the exact solver on one instance.
 fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Result<(), TestCaseError> {
     let inst = case.instance();
-    let exact = ExactSolver.solve(&inst, &Budget::unlimited());
-    let opt = match &exact.outcome {
-        Outcome::Solved(_) => exact.stats.soc,
-        Outcome::Infeasible(_) => None,
-        other => return fail(format!("the exact solver did not finish: {other:?}")),
-    };
+    let opt = test_support::optimum(&inst).or_else(fail)?;
     let cap = if opt.is_some() { CAP } else { SMALL_CAP };
     {
         let mut t = tally.borrow_mut();
@@ -235,13 +210,7 @@ fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Resu
 }
 
 fn runner(cases: u32) -> TestRunner {
-    TestRunner::new(Config {
-        cases,
-        failure_persistence: None,
-        max_shrink_iters: 100,
-        rng_seed: RngSeed::Random,
-        ..Config::default()
-    })
+    test_support::fresh_runner(cases)
 }
 
 /// Runs [`check_case`] with `reasoning` on `cases` cases of `strategy`, and asks each
@@ -258,10 +227,7 @@ fn check_all(
     let result = runner(cases).run(&strategy, |case| check_case(&case, reasoning, &tally));
     let mut t = tally.into_inner();
     t.false_results = u64::from(result.is_err());
-    eprintln!("{reasoning:?}, {name}: {t:#?}");
-    if let Err(e) = result {
-        panic!("{e}");
-    }
+    test_support::settle(&format!("{reasoning:?}, {name}"), &t, result);
     assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
     let target = [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)];
     let corridor = [("ecbs", t.corridor_splits), ("dp-ecbs", t.dp_corridor_splits), ("pb-ecbs", t.pb_corridor_splits)];
@@ -386,10 +352,7 @@ fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
         Ok(())
     });
     let t = tally.into_inner();
-    eprintln!("target and corridor reasoning, larger grids: {t:#?}");
-    if let Err(e) = result {
-        panic!("{e}");
-    }
+    test_support::settle("target and corridor reasoning, larger grids", &t, result);
     assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
     assert!(t.target_splits > 0, "target reasoning never fired: {t:?}");
     assert!(t.corridor_splits > 0, "corridor reasoning never fired: {t:?}");

@@ -1,7 +1,8 @@
 //! Helpers for the workspace's tests, in one dev-only crate: the paths of the vendored
 //! benchmark files (`data/benchmarks/`), the exact reference solver used as an oracle
 //! (`reference`, docs/design.md section 1), random tiny instances for property tests
-//! (`tiny`) and the check every solved report must pass (`check_solved`).
+//! (`tiny`), the check every solved report must pass (`check_solved`) and the check of
+//! an outcome against the exact optimum (`optimum`, `check_against_optimum`).
 //!
 //! No crate depends on this one outside `[dev-dependencies]`.
 
@@ -87,6 +88,72 @@ pub fn check_solved(inst: &Instance, w: f64, r: &SolveReport) -> Result<(u64, u6
         return Err(format!("SOC {soc} (stats {:?}), LB {lb}, w {w}", r.stats.soc));
     }
     Ok((soc, lb))
+}
+
+/// The optimal SOC of `inst` by the exact solver (`None`: it is infeasible), or why the
+/// solver did not finish.
+pub fn optimum(inst: &Instance) -> Result<Option<u64>, String> {
+    let exact = mapf_core::Solver::solve(&mut reference::ExactSolver, inst, &mapf_core::Budget::unlimited());
+    match &exact.outcome {
+        Outcome::Solved(_) => Ok(exact.stats.soc),
+        Outcome::Infeasible(_) => Ok(None),
+        other => Err(format!("the exact solver did not finish: {other:?}")),
+    }
+}
+
+/// Checks the outcome of a bounded-suboptimal run with bound `w` and lower bound `lb`
+/// against the optimum `opt` ([`optimum`]): a plan must be valid with `LB <= OPT`,
+/// `SOC <= w * LB` and `SOC <= w * OPT`; an infeasible instance must get no plan and a
+/// solvable one no `Infeasible`. An expansion cap is not a failure.
+pub fn check_against_optimum(
+    inst: &Instance,
+    w: f64,
+    outcome: &Outcome,
+    lb: Option<u64>,
+    opt: Option<u64>,
+) -> Result<(), String> {
+    match (outcome, opt) {
+        (Outcome::Solved(sol), Some(opt)) => {
+            let violations = validate(inst, sol);
+            if !violations.is_empty() {
+                let shown: Vec<String> = violations.iter().map(ToString::to_string).collect();
+                return Err(format!("invalid plan: {}; paths {:?}", shown.join("; "), sol.paths));
+            }
+            let soc = sol.soc(&inst.goals).ok_or("paths do not end on their goals")?;
+            let lb = lb.ok_or("solved without a lower bound")?;
+            let within = |x: u64| (soc as f64) <= w * x as f64 + 1e-9;
+            if lb > opt || !within(lb) || !within(opt) {
+                return Err(format!("SOC {soc}, LB {lb}, OPT {opt}: a bound is broken"));
+            }
+            Ok(())
+        }
+        (Outcome::Solved(sol), None) => Err(format!("a plan {:?} of an infeasible instance", sol.paths)),
+        (Outcome::Infeasible(why), Some(opt)) => Err(format!("Infeasible ({why:?}) but OPT is {opt}")),
+        (Outcome::Infeasible(_) | Outcome::ResourceLimit(mapf_core::Limit::Expansions), _) => Ok(()),
+        (other, _) => Err(format!("unexpected outcome {other:?}")),
+    }
+}
+
+/// A proptest runner of `cases` cases from a fresh random seed, that keeps no failure
+/// file and shrinks a failure at most 100 times.
+pub fn fresh_runner(cases: u32) -> proptest::test_runner::TestRunner {
+    use proptest::test_runner::{Config, RngSeed, TestRunner};
+    TestRunner::new(Config {
+        cases,
+        failure_persistence: None,
+        max_shrink_iters: 100,
+        rng_seed: RngSeed::Random,
+        ..Config::default()
+    })
+}
+
+/// The end of a property test that tallies what it saw: prints the tally under `what`,
+/// then fails the test if the property failed.
+pub fn settle<T: std::fmt::Debug, E: std::fmt::Display>(what: &str, tally: &T, result: Result<(), E>) {
+    eprintln!("{what}: {tally:#?}");
+    if let Err(e) = result {
+        panic!("{e}");
+    }
 }
 
 #[cfg(test)]
