@@ -85,6 +85,10 @@ pub struct ChildReport {
     pub validation: Validation,
     /// `VmHWM` of the child at the end of the run, in kB.
     pub peak_rss_kb: Option<u64>,
+    /// The agents' start-goal distances summed, for a solved run (worked out after the
+    /// run and its peak resident size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sum_dist: Option<u64>,
 }
 
 /// The exit code of a `--watch-parent` run whose sweep has ended: nobody reads it.
@@ -119,7 +123,14 @@ pub fn run(args: Args) -> Result<()> {
         stats: report.stats,
         validation,
         peak_rss_kb: read_peak_rss_kb(Path::new("/proc/self/status")),
+        sum_dist: None,
     };
+    let sum_dist = match out.stats.improve.as_ref().map(|i| i.sum_dist) {
+        _ if out.validation != Validation::Valid => None,
+        Some(d) if d > 0 => Some(d),
+        _ => lowlevel::sum_of_distances(&instance.grid, &instance.starts, &instance.goals),
+    };
+    let out = ChildReport { sum_dist, ..out };
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "{}", serde_json::to_string(&out)?)?;
     stdout.flush()?;
@@ -256,6 +267,7 @@ mod tests {
             stats,
             validation: Validation::Valid,
             peak_rss_kb: Some(20480),
+            sum_dist: Some(8500),
         }
     }
 

@@ -106,6 +106,7 @@ pub fn work(
         let threshold = threshold_of(w, lb);
         open.set_threshold(threshold);
         let node = open.pop_focal().or_else(|| open.pop_open()).expect("open is not empty");
+        budget.progress(|p| p.search(shared.expansions.load(Relaxed), node.conflicts.len(), lb));
         if node.conflicts.is_empty() {
             if node.cost <= threshold {
                 shared.sub_bytes(node.bytes());

@@ -161,6 +161,7 @@ pub fn run_with(ex: &mut Expander, budget: &Budget, stats: &mut Stats, hook: &mu
         let mut node = queue.pop_focal().or_else(|| queue.pop_open()).expect("queue is not empty");
         debug_assert!(node.cost <= threshold_of(w, node.lb), "node cost {} over w * lb {}", node.cost, node.lb);
         bytes -= node.freed_bytes();
+        budget.progress(|p| p.search(ex.counters.expanded, node.conflicts.len(), lb_min));
         if !node.conflicts.is_empty()
             && let Err(s) = hook.before_expand(&mut node, lb_min, ex, budget)
         {

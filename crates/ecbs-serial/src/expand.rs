@@ -267,6 +267,7 @@ impl Expander {
             let found = self.plan(a, Some(&cat), budget)?;
             path_bytes += (found.path.len() * std::mem::size_of::<Cell>()) as u64;
             if a % 64 == 63 {
+                budget.progress(|q| q.root(a + 1, n));
                 // the memory budget also holds while the root is built (its table grows)
                 let held = || fixed + path_bytes + (cat.bytes() + self.main.search.bytes()) as u64;
                 budget.check_held(0, held).map_err(Failure::Stopped)?;

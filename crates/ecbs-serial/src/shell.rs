@@ -39,7 +39,10 @@ impl Shell<'_> {
         handoff.clear();
         let outcome = match precheck(instance, config.w, budget) {
             Some(o) => o,
-            None => search(Tables { instance, config, handoff }, &mut stats),
+            None => {
+                budget.progress(|p| p.phase(mapf_core::Phase::Distances));
+                search(Tables { instance, config, handoff }, &mut stats)
+            }
         };
         stats.status = Some(outcome.status());
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;

@@ -146,6 +146,7 @@ impl<S: Solver> Solver for Improving<S> {
                 deadline,
                 cancel: budget.cancel.clone(),
                 resident: budget.resident.clone(),
+                progress: budget.progress.clone(),
                 ..Budget::default()
             },
             max_tries: self.config.max_tries,
@@ -158,7 +159,7 @@ impl<S: Solver> Solver for Improving<S> {
             Some(dist) => Some(dist),
             None => tables_within(&instance.grid, &instance.goals, &limits).map(Arc::new),
         };
-        let figures = match tables {
+        let mut figures = match tables {
             Some(dist) => {
                 let setting =
                     Setting { grid: &instance.grid, dist: &dist, starts: &instance.starts, goals: &instance.goals };
@@ -166,6 +167,10 @@ impl<S: Solver> Solver for Improving<S> {
             }
             None => ImproveFigures { soc_before: paths.iter().map(|p| cost(p)).sum(), ..ImproveFigures::default() },
         };
+        // The trace on the solve's clock, from the search's plan on.
+        let shift = (t - started).as_millis() as u64;
+        let points = figures.trace.iter().map(|&(ms, soc)| (shift + ms, soc));
+        figures.trace = std::iter::once((report.stats.runtime_ms as u64, figures.soc_before)).chain(points).collect();
         let improved = Solution::new(paths);
         let stats = &mut report.stats;
         stats.soc = improved.soc(&instance.goals);
@@ -223,6 +228,13 @@ mod tests {
         let figures = r.stats.improve.as_ref().unwrap();
         assert_eq!((figures.soc_before, figures.kept), (9, 2));
         assert!(r.stats.phase_ms.improve.is_some());
+        // the SOC over time: the search's plan first, then only falls, ending at the
+        // improved plan's, all within the solve's time
+        let trace = &figures.trace;
+        assert_eq!(trace.first().map(|p| p.1), Some(9), "{trace:?}");
+        assert_eq!(trace.last().map(|p| p.1), Some(4), "{trace:?}");
+        assert!(trace.windows(2).all(|w| w[0].0 <= w[1].0 && w[0].1 > w[1].1), "{trace:?}");
+        assert!(trace.iter().all(|&(ms, _)| ms as f64 <= r.stats.runtime_ms + 1.0), "{trace:?}");
     }
 
     /// A fixed plan that hands over `tables` when asked to keep them, and logs the asks.

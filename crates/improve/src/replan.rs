@@ -24,10 +24,12 @@ use crate::reserve::Reservations;
 use crate::round::{Fate, Round, tally};
 use lowlevel::DistTable;
 use mapf_core::generate::below;
+use mapf_core::stats::TRACE_EVERY_MS;
 use mapf_core::{Budget, Cell, Grid, ImproveFigures};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// Expansions (safe intervals) one replanning search may spend: cheaper paths for single
 /// agents mostly need long searches.
@@ -163,6 +165,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
     report.sum_dist = lb.iter().sum();
     let mut round = Round::new(table, threads);
     let per_round = round.size();
+    let mut trace = Trace { start: Instant::now(), last_ms: 0, last_soc: report.soc_before };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let delayed = |paths: &[Vec<Cell>]| -> Vec<usize> { (0..n).filter(|&a| cost(&paths[a]) > lb[a]).collect() };
 
@@ -184,6 +187,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
         for fate in round.run(s, paths, &lb) {
             tally(&mut report, fate);
         }
+        trace.note(&mut report.trace, paths, &limits.budget, false);
     }
     // Groups tried since one was last kept: past `stale_after` the plan is taken as
     // settled and the improvement ends before its limits.
@@ -243,6 +247,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
             batch += room;
             report.tried += round.groups.len() as u64;
             let fates = round.run(s, paths, &lb);
+            trace.note(&mut report.trace, paths, &limits.budget, false);
             for (i, &fate) in fates.iter().enumerate() {
                 tally(&mut report, fate);
                 if fate == Fate::Kept {
@@ -263,7 +268,33 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
         report.generators = choice.figures();
     }
     report.expanded = round.expanded();
+    trace.note(&mut report.trace, paths, &limits.budget, true);
     report
+}
+
+/// The points of [`ImproveFigures::trace`], in ms since the improvement began (the
+/// wrapper, [`crate::Improving`], shifts them to the solve's clock).
+struct Trace {
+    start: Instant,
+    last_ms: u64,
+    last_soc: u64,
+}
+
+impl Trace {
+    /// A point when [`TRACE_EVERY_MS`] have passed since the last one and the SOC has
+    /// fallen since, or at the `end` when it has fallen at all. The SOC also goes to the budget's [`mapf_core::Progress`].
+    fn note(&mut self, points: &mut Vec<(u64, u64)>, paths: &[Vec<Cell>], budget: &Budget, end: bool) {
+        let ms = self.start.elapsed().as_millis() as u64;
+        if !end && ms - self.last_ms < TRACE_EVERY_MS {
+            return;
+        }
+        let soc: u64 = paths.iter().map(|p| cost(p)).sum();
+        budget.progress(|p| p.improve(soc));
+        if soc < self.last_soc {
+            points.push((ms, soc));
+            (self.last_ms, self.last_soc) = (ms, soc);
+        }
+    }
 }
 
 #[cfg(test)]

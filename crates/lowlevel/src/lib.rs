@@ -15,6 +15,6 @@ pub use arrival::{Arrival, ArrivalQuery};
 pub use batch::plan_in_batches;
 pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};
-pub use dist::{DistTable, UNREACHABLE, build_all, table_bytes};
+pub use dist::{DistTable, UNREACHABLE, build_all, sum_of_distances, table_bytes};
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
 pub use per_thread::PerThread;

@@ -5,6 +5,7 @@
 mod exit;
 mod r#gen;
 mod load;
+mod progress;
 mod render;
 mod signals;
 mod solve;

@@ -11,6 +11,7 @@ use mapf_core::solution_file::{self, SolutionFile, SourceLines};
 use mapf_core::{Budget, Limit, Outcome, SolveReport, Stats, validate};
 use mapf_solvers::{SolverSpec, parse};
 use serde::Serialize;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -59,6 +60,11 @@ pub struct SolveArgs {
     /// Print nothing but errors
     #[arg(short = 'q', long)]
     pub quiet: bool,
+
+    /// Show what the solver has got to while it runs, also when standard error is not a
+    /// terminal (a line a second); on a terminal it is shown unless --quiet
+    #[arg(long, conflicts_with = "quiet")]
+    pub progress: bool,
 }
 
 /// The `--stats` file.
@@ -126,7 +132,13 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         args.solver.describe(),
         args.time_limit.as_secs_f64()
     ));
-    let report = solver.solve(instance, &budget);
+    let terminal = std::io::stderr().is_terminal();
+    let report = match !args.quiet && (args.progress || terminal) {
+        true => crate::progress::showing(instance.num_agents(), terminal, |p| {
+            solver.solve(instance, &budget.clone().with_progress(p))
+        }),
+        false => solver.solve(instance, &budget),
+    };
     // A signal during the search or the improvement that followed it.
     let signal = signals.received_name();
     let SolveReport { outcome, stats } = &report;

@@ -699,3 +699,26 @@ fn help_documents_the_exit_codes() {
     mapf(&["solve", "--help"]).expect(0, &["-N", "-i", "--suboptimality", "--algo", "ecbs"]);
     mapf::<&str>(&[]).expect(2, &["Usage"]);
 }
+
+/// `--progress` writes what the solver has got to while it runs, a line a second when
+/// standard error is not a terminal: here the high-level search of a tree that grows
+/// until the time limit (two agents pass each other through a one-cell pocket at w = 1).
+#[test]
+fn progress_lines_show_the_search_while_it_runs() {
+    let dir = temp("progress");
+    let rows = format!("{}\n@.{}\n", ".".repeat(16), "@".repeat(14));
+    let map = write(&dir, "pocket.map", &format!("type octile\nheight 2\nwidth 16\nmap\n{rows}"));
+    let scen = write(
+        &dir,
+        "pocket.scen",
+        "version 1\n0\tpocket.map\t16\t2\t15\t0\t2\t0\t13\n0\tpocket.map\t16\t2\t2\t0\t15\t0\t13\n",
+    );
+    let run = mapf(&["solve", "-m", &map, "-a", &scen, "--algo", "ecbs", "-w", "1", "-t", "2.5", "--progress"]);
+    let lines: Vec<&str> = run.stderr.lines().filter(|l| l.contains(" s] ")).collect();
+    assert!(!lines.is_empty(), "no progress line: {run:#?}");
+    assert!(lines.iter().any(|l| l.contains("] search: ") && l.contains("high-level expansions")), "{lines:?}");
+    // --quiet shows none, and the two do not go together
+    let quiet = mapf(&["solve", "-m", &map, "-a", &scen, "--algo", "ecbs", "-w", "1", "-t", "1.5", "-q"]);
+    assert!(!quiet.stderr.contains(" s] "), "{quiet:#?}");
+    mapf(&["solve", "-m", &map, "-a", &scen, "-q", "--progress"]).expect(2, &["--progress", "--quiet"]);
+}

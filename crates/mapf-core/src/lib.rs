@@ -11,6 +11,7 @@ pub mod generate;
 pub mod grid;
 pub mod instance;
 pub mod movingai;
+pub mod progress;
 pub mod resident;
 pub mod solution;
 pub mod solution_file;
@@ -20,6 +21,7 @@ pub mod validate;
 
 pub use grid::{Cell, Grid};
 pub use instance::{Endpoint, Instance, InstanceError};
+pub use progress::{Phase, Progress};
 pub use solution::{Path, Solution, arrival_time, position};
 pub use solver::{
     AutoChoice, Budget, GeneratorFigures, Handoff, HandoffSlot, ImproveFigures, Infeasibility, Limit, Outcome,

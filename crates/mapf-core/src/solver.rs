@@ -5,6 +5,7 @@
 
 use crate::dist::DistTable;
 use crate::instance::Instance;
+use crate::progress::Progress;
 use crate::resident::ResidentWatch;
 use crate::solution::Solution;
 pub use crate::stats::{AutoChoice, GeneratorFigures, ImproveFigures, PbFigures, PhaseTimes, Stats, ThreadStats};
@@ -377,6 +378,8 @@ pub struct Budget {
     /// CLI) sets it; a memory limit given on the command line sets both limits.
     pub resident: Option<Arc<ResidentWatch>>,
     pub cancel: Option<Arc<AtomicBool>>,
+    /// Where the solver writes how far it has got, for a front end to show; not a limit.
+    pub progress: Option<Arc<Progress>>,
 }
 
 impl Budget {
@@ -411,6 +414,19 @@ impl Budget {
     pub fn with_cancel(mut self, flag: Arc<AtomicBool>) -> Budget {
         self.cancel = Some(flag);
         self
+    }
+
+    pub fn with_progress(mut self, progress: Arc<Progress>) -> Budget {
+        self.progress = Some(progress);
+        self
+    }
+
+    /// Writes to the run's [`Progress`], when it has one.
+    #[inline]
+    pub fn progress(&self, write: impl FnOnce(&Progress)) {
+        if let Some(p) = &self.progress {
+            write(p);
+        }
     }
 
     /// The cheap part of the check (cancel flag, deadline, resident cap), for inner loops.

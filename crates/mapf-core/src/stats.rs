@@ -152,7 +152,15 @@ pub struct ImproveFigures {
     /// its groups and what they removed.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub generators: Vec<GeneratorFigures>,
+    /// The plan's SOC over time: `(ms since the solve began, SOC)`, the search's plan
+    /// first, then a point at most every [`TRACE_EVERY_MS`] while the SOC falls, and the
+    /// last. The times depend on the clock (and so on the machine's load).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<(u64, u64)>,
 }
+
+/// The spacing of the points of [`ImproveFigures::trace`], milliseconds.
+pub const TRACE_EVERY_MS: u64 = 100;
 
 /// One neighbourhood generator's groups in an improvement ([`ImproveFigures::generators`]).
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

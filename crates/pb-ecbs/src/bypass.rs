@@ -177,6 +177,7 @@ impl ParallelBypass {
         let plan = |a: usize, cat: &Cat| plan_on_worker(workers, &p, a, &[], cat, cap, budget);
         // the memory budget also holds while the root is built (its table grows)
         let check = |cat: &Cat, done: &[Found]| {
+            budget.progress(|q| q.root(done.len(), n));
             let held = || {
                 let paths: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
                 p.fixed_bytes() + (paths + cat.bytes()) as u64 + workers_bytes(workers)

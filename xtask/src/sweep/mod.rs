@@ -51,6 +51,10 @@ struct DirArgs {
     /// which a later run without it completes.
     #[arg(long = "solver", value_name = "NAME")]
     solvers: Vec<String>,
+    /// Only the points with N agents (repeat for more): a subset of the task list, which
+    /// a later run without it completes.
+    #[arg(long = "agents", value_name = "N")]
+    agents: Vec<usize>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -136,7 +140,7 @@ fn experiment_path(name: &str) -> Result<PathBuf> {
 
 fn resolve(a: &DirArgs) -> Result<(Experiment, Selection, PathBuf)> {
     let experiment = Experiment::read(&experiment_path(&a.experiment)?)?;
-    let selection = Selection { instances: a.instances, solvers: a.solvers.clone() };
+    let selection = Selection { instances: a.instances, solvers: a.solvers.clone(), agents: a.agents.clone() };
     selection.check(&experiment)?;
     let out = a.out.clone().unwrap_or_else(|| crate::repo_root().join("target").join("sweeps").join(&experiment.name));
     Ok((experiment, selection, out))

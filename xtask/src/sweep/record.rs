@@ -113,6 +113,15 @@ pub struct Record {
     pub improve_s: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub soc_before_improve: Option<u64>,
+    /// The agents' start-goal distances summed (solved runs): a bound below every
+    /// plan's SOC that any checker computes, so `soc / sum_dist` compares solvers
+    /// whatever lower bounds they prove.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sum_dist: Option<u64>,
+    /// The SOC over time of a run improved after its search: `(seconds since the solve
+    /// began, SOC)`, the search's plan first (`ImproveFigures::trace`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_trace: Option<Vec<(f64, u64)>>,
     #[serde(default)]
     pub ll_expanded: Option<u64>,
     /// Splits made by target and corridor reasoning (our solvers, when they made any).
@@ -148,6 +157,28 @@ impl Record {
     /// any other (docs/sweeps.md: failures count at the limit).
     pub fn time_for_mean(&self) -> f64 {
         if self.status.is_solved() { self.runtime_s.min(self.time_limit_s) } else { self.time_limit_s }
+    }
+
+    /// SOC / the sum of the start-goal distances, for a solved run.
+    pub fn soc_over_dist(&self) -> Option<f64> {
+        match (self.status, self.soc, self.sum_dist) {
+            (RunStatus::Solved, Some(soc), Some(d)) if d > 0 => Some(soc as f64 / d as f64),
+            _ => None,
+        }
+    }
+
+    /// The SOC of the best plan the run had `at_s` seconds into its solve: from its trace
+    /// when it has one, else its plan's when it ended by then (a run with a limit of its
+    /// own, such as an external anytime solver told to stop at `at_s`, is counted when it
+    /// ended within 5% past it). `None` when it had no plan then.
+    pub fn soc_at(&self, at_s: f64) -> Option<u64> {
+        if !self.status.is_solved() {
+            return None;
+        }
+        match &self.soc_trace {
+            Some(trace) if !trace.is_empty() => trace.iter().take_while(|&&(s, _)| s <= at_s).last().map(|p| p.1),
+            _ => (self.runtime_s <= at_s * 1.05).then_some(self.soc?),
+        }
     }
 
     /// SOC / LB of the search's own plan, before the improvement after it (solved runs

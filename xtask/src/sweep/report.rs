@@ -40,6 +40,8 @@ struct Point {
     mean_time_s: Option<f64>,
     /// Mean SOC / LB over the solved runs that report both.
     soc_over_lb: Option<f64>,
+    /// Mean SOC / the sum of the start-goal distances over the solved runs that report it.
+    soc_over_dist: Option<f64>,
     /// The same for the search's own plans, over the solved runs that were improved
     /// after the search.
     soc_over_lb_before_improve: Option<f64>,
@@ -141,6 +143,7 @@ fn aggregate<'a>(experiment: &Experiment, records: &'a [Record]) -> Aggregate<'a
                     solved: runs.iter().filter(|r| r.status.is_solved()).count(),
                     mean_time_s: mean(runs.iter().map(|r| r.time_for_mean())),
                     soc_over_lb: mean(runs.iter().filter_map(|r| r.soc_over_lb())),
+                    soc_over_dist: mean(runs.iter().filter_map(|r| r.soc_over_dist())),
                     soc_over_lb_before_improve: mean(runs.iter().filter_map(|r| r.soc_over_lb_before_improve())),
                     hl_expanded: mean(runs.iter().filter_map(|r| r.hl_expanded).map(|v| v as f64)),
                     ll_expanded: mean(runs.iter().filter_map(|r| r.ll_expanded).map(|v| v as f64)),
@@ -365,6 +368,10 @@ fn family_table(agg: &Aggregate, family: &str) -> String {
     // The search's own SOC/LB, only for families with improved runs.
     let improved = agg.family_points(family).any(|p| p.soc_over_lb_before_improve.is_some());
     let (head, rule) = if improved { (" SOC/LB before improving |", "---:|") } else { ("", "") };
+    // SOC over the sum of distances, only for families whose runs report it.
+    let by_dist = agg.family_points(family).any(|p| p.soc_over_dist.is_some());
+    let head = format!("{}{head}", if by_dist { " SOC/dist |" } else { "" });
+    let rule = format!("{}{rule}", if by_dist { "---:|" } else { "" });
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -372,10 +379,13 @@ fn family_table(agg: &Aggregate, family: &str) -> String {
     );
     let _ = writeln!(out, "|---:|:---|---:|---:|---:|---:|---:|{rule}---:|---:|---:|---:|---:|");
     for p in agg.family_points(family) {
-        let before = match improved {
+        let mut before = match improved {
             true => format!(" {} |", or_dash(p.soc_over_lb_before_improve.map(|r| format!("{r:.4}")))),
             false => String::new(),
         };
+        if by_dist {
+            before = format!(" {} |{before}", or_dash(p.soc_over_dist.map(|r| format!("{r:.4}"))));
+        }
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {} | {} |{before} {} | {} | {} | {} | {} |",
@@ -520,6 +530,22 @@ fn summary_md(experiment: &Experiment, agg: &Aggregate, total: usize, plots: &[(
     out.push_str("\n\n");
     out.push_str(&tables(agg));
 
+    if !experiment.checkpoints_s.is_empty() {
+        out.push_str("## Anytime\n\n");
+        out.push_str(
+            "The best plan each run had at each checkpoint (seconds into its solve): an improved run's \
+             from its SOC trace, any other run's when it ended by then (an external solver told to stop at \
+             the checkpoint counts when it ended within 5% past it). SOC/dist is the mean SOC over the sum \
+             of the agents' start-goal distances, over the runs with a plan then; first plan is the mean \
+             time to the search's plan over the solved runs.\n\n",
+        );
+        for family in &agg.families {
+            let _ = writeln!(out, "### {}\n", cell(family));
+            out.push_str(&anytime_table(experiment, agg, family));
+            out.push('\n');
+        }
+    }
+
     out.push_str("## Runs not solved\n\n");
     let mut any = false;
     for solver in &agg.solvers {
@@ -554,6 +580,107 @@ fn summary_md(experiment: &Experiment, agg: &Aggregate, total: usize, plots: &[(
     out
 }
 
+/// The runs of one (family, agent count, solver).
+fn runs_of<'r>(agg: &'r Aggregate, family: &str, agents: usize, solver: &str) -> Vec<&'r Record> {
+    agg.records.iter().filter(|r| r.family == family && r.agents == agents && r.solver == solver).copied().collect()
+}
+
+/// How many of `runs` had a plan `at_s` seconds into their solve, and their mean SOC /
+/// sum of distances then.
+fn soc_over_dist_at(runs: &[&Record], at_s: f64) -> (usize, Option<f64>) {
+    let values: Vec<f64> =
+        runs.iter().filter_map(|r| Some(r.soc_at(at_s)? as f64 / r.sum_dist.filter(|&d| d > 0)? as f64)).collect();
+    (values.len(), mean(values))
+}
+
+/// When a solved run had its first plan: its trace's first point, else its run time.
+fn first_plan_s(r: &Record) -> Option<f64> {
+    if !r.status.is_solved() {
+        return None;
+    }
+    Some(r.soc_trace.as_ref().and_then(|t| t.first()).map_or(r.runtime_s, |p| p.0))
+}
+
+/// The "Anytime" table of `family`: per agent count and solver, the mean time to the first
+/// plan, and at every checkpoint the runs with a plan by then and their mean SOC / sum
+/// of distances.
+fn anytime_table(experiment: &Experiment, agg: &Aggregate, family: &str) -> String {
+    let mut out = String::from("| agents | solver | runs | first plan (s) |");
+    let mut rule = String::from("|---:|:---|---:|---:|");
+    for c in &experiment.checkpoints_s {
+        let _ = write!(out, " plans at {0} s | SOC/dist at {0} s |", plot_number(*c));
+        rule.push_str("---:|---:|");
+    }
+    let _ = writeln!(out, "\n{rule}");
+    for p in agg.family_points(family).filter(|p| p.runs > 0) {
+        let runs = runs_of(agg, family, p.agents, &p.solver);
+        let first = mean(runs.iter().filter_map(|r| first_plan_s(r)));
+        let _ = write!(
+            out,
+            "| {} | {} | {} | {} |",
+            p.agents,
+            cell(&p.solver),
+            p.runs,
+            or_dash(first.map(|t| format!("{t:.2}")))
+        );
+        for &c in &experiment.checkpoints_s {
+            let (plans, ratio) = soc_over_dist_at(&runs, c);
+            let _ = write!(out, " {plans} | {} |", or_dash(ratio.map(|r| format!("{r:.4}"))));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The times at which a solver with traces is drawn in the SOC-over-time plots.
+const ANYTIME_STEPS: usize = 60;
+
+/// Per agent count of `family` whose runs report their sum of distances: mean SOC / sum
+/// of distances over time, a line per solver (from the runs' traces, over the runs with a
+/// plan by then; a solver without traces is drawn at the checkpoints).
+fn anytime_charts(experiment: &Experiment, agg: &Aggregate, family: &str) -> Vec<(String, Chart)> {
+    let limit = agg.time_limit(experiment, family);
+    let mut agents: Vec<usize> =
+        agg.family_points(family).filter(|p| p.soc_over_dist.is_some()).map(|p| p.agents).collect();
+    agents.dedup();
+    let mut charts = Vec::new();
+    for n in agents {
+        let mut series = Vec::new();
+        for s in agg.solvers_in(family) {
+            let runs = runs_of(agg, family, n, &agg.solvers[s]);
+            let traced = runs.iter().any(|r| r.soc_trace.is_some());
+            let times: Vec<f64> = match traced {
+                true => (1..=ANYTIME_STEPS).map(|i| limit * i as f64 / ANYTIME_STEPS as f64).collect(),
+                false => experiment.checkpoints_s.clone(),
+            };
+            let points: Vec<(f64, f64)> =
+                times.into_iter().filter_map(|t| soc_over_dist_at(&runs, t).1.map(|v| (t, v))).collect();
+            if !points.is_empty() {
+                series.push(Series { label: agg.solvers[s].clone(), style: s, points });
+            }
+        }
+        if series.is_empty() {
+            continue;
+        }
+        let values = series.iter().flat_map(|s| s.points.iter().map(|&(_, y)| y));
+        charts.push((
+            format!("{}-{n}-anytime", plot::sanitize(family)),
+            Chart {
+                title: format!("{}: {family}, {n} agents: SOC over time", experiment.name),
+                x_desc: "seconds into the run".into(),
+                y_desc: "mean SOC / sum of distances (runs with a plan)".into(),
+                x_range: 0.0..limit * 1.02,
+                y_range: plot::padded_range(values.chain([1.0])),
+                x_ticks: Ticks::Number,
+                y_ticks: Ticks::Number,
+                reference: None,
+                series,
+            },
+        ));
+    }
+    charts
+}
+
 /// Writes the report of `experiment` from `records` into `dir` (created if missing) and returns the files written.
 ///
 /// The files: `summary.md`, `expansions.md`, and per family `{family}-runtime`,
@@ -567,7 +694,11 @@ pub fn write_report(experiment: &Experiment, records: &[Record], dir: &Path) -> 
     let mut plots = Vec::new();
     for family in &agg.families {
         let mut svgs = Vec::new();
-        for (stem, chart) in family_charts(experiment, &agg, family) {
+        let mut charts = family_charts(experiment, &agg, family);
+        if !experiment.checkpoints_s.is_empty() {
+            charts.extend(anytime_charts(experiment, &agg, family));
+        }
+        for (stem, chart) in charts {
             let files = plot::write_chart(&chart, dir, &stem)?;
             svgs.extend(
                 files
@@ -658,6 +789,8 @@ threads = 2
             distances_s: None,
             improve_s: None,
             soc_before_improve: None,
+            sum_dist: None,
+            soc_trace: None,
             ll_expanded: Some(1000),
             target_splits: None,
             corridor_splits: None,
@@ -751,6 +884,47 @@ threads = 2
         // without improved runs the column is not there
         let plain = [record("ecbs", 10, 1, RunStatus::Solved, 2.0)];
         assert!(!family_table(&aggregate(&e, &plain), "room").contains("before improving"));
+    }
+
+    /// The anytime section: an improved run counts from its trace, another run when it
+    /// ended by the checkpoint (an external one told to stop there within 5% past it).
+    #[test]
+    fn anytime_tables_read_traces_and_plans_by_each_checkpoint() {
+        let e = Experiment { checkpoints_s: vec![2.0, 5.0], ..experiment() };
+        // ecbs seed 0: a plan of 130 at 1 s, improved to 120 at 3 s and 110 at 6 s
+        let mut a = record("ecbs", 10, 0, RunStatus::Solved, 8.0);
+        (a.sum_dist, a.soc_trace) = (Some(100), Some(vec![(1.0, 130), (3.0, 120), (6.0, 110)]));
+        // ecbs seed 1: no plan until its search ends at 4 s
+        let mut b = record("ecbs", 10, 1, RunStatus::Solved, 4.0);
+        (b.sum_dist, b.soc_trace) = (Some(100), Some(vec![(4.0, 150)]));
+        // dp-t1: runs without traces that ended at 2.05 s (counts at 2 s) and 5.5 s (not at 5 s)
+        let mut c = record("dp-t1", 10, 0, RunStatus::Solved, 2.05);
+        c.sum_dist = Some(100);
+        let mut d = record("dp-t1", 10, 1, RunStatus::Solved, 5.5);
+        d.sum_dist = Some(50);
+        assert_eq!(
+            (a.soc_at(0.5), a.soc_at(2.0), a.soc_at(5.0), a.soc_at(9.0)),
+            (None, Some(130), Some(120), Some(110))
+        );
+        assert_eq!((c.soc_at(2.0), d.soc_at(5.0), d.soc_at(6.0)), (Some(110), None, Some(110)));
+        let records = [a, b, c, d];
+        let agg = aggregate(&e, &records);
+        let table = anytime_table(&e, &agg, "room");
+        assert!(table.contains("| agents | solver | runs | first plan (s) | plans at 2 s | SOC/dist at 2 s | plans at 5 s | SOC/dist at 5 s |"), "{table}");
+        // ecbs: first plans at 1 and 4 s; at 2 s only seed 0 (1.3); at 5 s both (1.2, 1.5)
+        assert!(table.contains("| 10 | ecbs | 2 | 2.50 | 1 | 1.3000 | 2 | 1.3500 |"), "{table}");
+        assert!(table.contains("| 10 | dp-t1 | 2 | 3.77 | 1 | 1.1000 | 1 | 1.1000 |"), "{table}");
+        // the family table's SOC over the sum of distances: ecbs's final 1.1 and 1.1
+        assert!(family_table(&agg, "room").contains("| SOC/dist |"));
+        assert_eq!(point(&agg, 10, "dp-t1").soc_over_dist, Some((1.1 + 2.2) / 2.0));
+        let charts = anytime_charts(&e, &agg, "room");
+        assert_eq!(charts.len(), 1, "one chart per agent count with distances");
+        let (stem, chart) = &charts[0];
+        assert_eq!(stem, "room-10-anytime");
+        let ecbs = chart.series.iter().find(|s| s.label == "ecbs").expect("an ecbs line");
+        assert_eq!(ecbs.points.len(), ANYTIME_STEPS - ANYTIME_STEPS / 10 + 1, "from 1 s of 10 on: {:?}", ecbs.points);
+        let dp = chart.series.iter().find(|s| s.label == "dp-t1").expect("a dp-t1 line");
+        assert_eq!(dp.points, vec![(2.0, 1.1), (5.0, 1.1)], "drawn at the checkpoints");
     }
 
     #[test]

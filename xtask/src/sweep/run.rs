@@ -97,6 +97,7 @@ pub fn run(experiment: &Experiment, tasks: &[Task], shard: Shard, ctx: &RunConte
         return Ok(summary);
     }
     check_files(&todo, ctx.bench_dir.as_deref())?;
+    check_env(experiment, &todo, |name| std::env::var(name).ok())?;
     let mut file = Appender::open(&ctx.out_dir.join(shard.file_name()))?;
     let mut progress = Progress::new(todo.len() as u64, summary.skipped);
     for task in todo {
@@ -140,6 +141,39 @@ fn check_files(tasks: &[&Task], bench_dir: Option<&Path>) -> Result<()> {
         bail!("benchmark files missing: {}", missing.join(", "));
     }
     Ok(())
+}
+
+/// Every `{env:NAME}` an external solver of the tasks names must be set, before the
+/// runs start (an experiment file names the solver's binary this way, not by a path of
+/// one machine).
+fn check_env(experiment: &Experiment, tasks: &[&Task], lookup: impl Fn(&str) -> Option<String>) -> Result<()> {
+    for (i, spec) in experiment.solvers.iter().enumerate() {
+        if let Run::External { command, .. } = &spec.run
+            && tasks.iter().any(|t| t.solver == i)
+        {
+            expand_env(command, &lookup).map_err(|e| anyhow::anyhow!("solver {}: {e}", spec.name))?;
+        }
+    }
+    Ok(())
+}
+
+/// `template` with every `{env:NAME}` replaced by the variable's value.
+pub fn expand_env(template: &str, lookup: impl Fn(&str) -> Option<String>) -> Result<String> {
+    let mut out = String::new();
+    let mut rest = template;
+    while let Some(at) = rest.find("{env:") {
+        out.push_str(&rest[..at]);
+        let tail = &rest[at + 5..];
+        let end = tail.find('}').with_context(|| format!("`{{env:` without its `}}` in {template:?}"))?;
+        let name = &tail[..end];
+        let value = lookup(name).with_context(|| {
+            format!("its command needs the environment variable {name} (`{{env:{name}}}`), which is not set")
+        })?;
+        out.push_str(&value);
+        rest = &tail[end + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
 }
 
 /// Progress on standard error: a bar with ETA on a terminal, a line per run otherwise.
@@ -227,6 +261,8 @@ pub(crate) fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverEn
         distances_s: None,
         improve_s: None,
         soc_before_improve: None,
+        sum_dist: None,
+        soc_trace: None,
         ll_expanded: None,
         target_splits: None,
         corridor_splits: None,
@@ -327,6 +363,12 @@ fn ours(r: &mut Record, outcome: ChildOutcome) -> Result<(), Interrupted> {
             };
             if r.status.is_solved() {
                 (r.soc, r.lb, r.makespan) = (s.soc, s.lb, s.makespan);
+                r.sum_dist = report.sum_dist;
+                r.soc_trace = s
+                    .improve
+                    .as_ref()
+                    .filter(|i| !i.trace.is_empty())
+                    .map(|i| i.trace.iter().map(|&(ms, soc)| (ms as f64 / 1e3, soc)).collect());
             }
             match &report.validation {
                 Validation::Invalid { message } => {
@@ -432,7 +474,7 @@ fn external(
         ("w", w.to_string()),
         ("threads", threads.to_string()),
     ];
-    let words = external_args(command, &values);
+    let words = external_args(&expand_env(command, |name| std::env::var(name).ok())?, &values);
     let (exe, args) = words.split_first().context("the command is empty")?;
     let finished = match child::supervise(Path::new(exe), args, kill_after, memory_kb, false) {
         Supervised::NotStarted(message) => bail!(message),
@@ -490,6 +532,7 @@ fn external(
     r.soc = solution.soc(&instance.goals);
     r.makespan = solution.makespan(&instance.goals);
     r.lb = file.soc_lb.filter(|&lb| lb > 0);
+    r.sum_dist = lowlevel::sum_of_distances(&instance.grid, &instance.starts, &instance.goals);
     Ok(())
 }
 
@@ -689,5 +732,27 @@ threads = 2
             external_args("lacam -m {map}  -N {agents} -o {output} --x={agents}x", &values),
             ["lacam", "-m", "/m.map", "-N", "7", "-o", "/o.txt", "--x=7x"]
         );
+    }
+
+    #[test]
+    fn external_commands_take_binaries_from_the_environment() {
+        let lookup = |name: &str| (name == "LACAM3").then(|| "/opt/lacam3/main".to_string());
+        let command = expand_env("{env:LACAM3} -m {map} -o {output}", lookup).unwrap();
+        assert_eq!(command, "/opt/lacam3/main -m {map} -o {output}");
+        assert_eq!(expand_env("no variables {map}", lookup).unwrap(), "no variables {map}");
+        let unset = expand_env("{env:EECBS} -m {map}", lookup).unwrap_err().to_string();
+        assert!(unset.contains("EECBS") && unset.contains("not set"), "{unset}");
+        assert!(expand_env("{env:LACAM3", lookup).is_err(), "an unclosed placeholder");
+        // checked before anything runs, for the solvers of the tasks only
+        let text = format!(
+            "{EXP}\n[[solvers]]\nname = \"eecbs\"\nalgo = \"external\"\ncommand = \"{{env:EECBS}} -o {{output}}\"\n"
+        );
+        let e = Experiment::parse(&text, Path::new("t.toml")).unwrap();
+        let tasks = e.tasks();
+        let all: Vec<&Task> = tasks.iter().collect();
+        let err = check_env(&e, &all, lookup).unwrap_err().to_string();
+        assert!(err.starts_with("solver eecbs:"), "{err}");
+        let ours: Vec<&Task> = tasks.iter().filter(|t| t.solver < 2).collect();
+        assert!(check_env(&e, &ours, lookup).is_ok());
     }
 }

@@ -33,6 +33,11 @@ pub struct Experiment {
     /// other solvers' (for A/B timing on a noisy machine).
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub repetitions: usize,
+    /// Times into each run, seconds, at which the report compares the solvers' best
+    /// plans (the "Anytime" section: an improved run's SOC over time, an external
+    /// solver's plan when it ended by then). Empty: no such section.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub checkpoints_s: Vec<f64>,
 }
 
 fn one() -> usize {
@@ -366,6 +371,12 @@ impl Experiment {
         if self.memory_limit_mb == 0 {
             bail!("memory_limit_mb must be positive");
         }
+        if let Some(c) = self.checkpoints_s.iter().find(|c| !(**c > 0.0 && c.is_finite())) {
+            bail!("checkpoints_s: {c} is not a positive number of seconds");
+        }
+        if !self.checkpoints_s.is_sorted_by(|a, b| a < b) {
+            bail!("checkpoints_s must rise: {:?}", self.checkpoints_s);
+        }
         if self.families.is_empty() || self.solvers.is_empty() {
             bail!("an experiment needs at least one [[families]] and one [[solvers]]");
         }
@@ -465,6 +476,8 @@ pub struct Selection {
     pub instances: Option<usize>,
     /// Only these solvers (all when empty).
     pub solvers: Vec<String>,
+    /// Only the points with these agent counts (all when empty).
+    pub agents: Vec<usize>,
 }
 
 impl Selection {
@@ -477,12 +490,21 @@ impl Selection {
             let known: Vec<&str> = experiment.solvers.iter().map(|s| s.name.as_str()).collect();
             bail!("no solver {unknown:?} in {} (there are: {})", experiment.name, known.join(", "));
         }
+        let counts = || experiment.families.iter().flat_map(|f| f.agents.iter().copied());
+        if let Some(n) = self.agents.iter().find(|&&n| !counts().any(|k| k == n)) {
+            let mut known: Vec<usize> = counts().collect();
+            known.sort_unstable();
+            known.dedup();
+            let known: Vec<String> = known.iter().map(|k| k.to_string()).collect();
+            bail!("no point with {n} agents in {} (there are: {})", experiment.name, known.join(", "));
+        }
         Ok(())
     }
 
     pub fn contains(&self, task: &Task, experiment: &Experiment) -> bool {
         self.instances.is_none_or(|n| task.instance.number < n)
             && (self.solvers.is_empty() || self.solvers.contains(&experiment.solvers[task.solver].name))
+            && (self.agents.is_empty() || self.agents.contains(&task.instance.agents))
     }
 
     /// The selected tasks of the experiment's task list.
@@ -702,7 +724,7 @@ alpha = 4
     fn selections_keep_ids_and_indices() {
         let e = small();
         let full = e.tasks();
-        let sel = Selection { instances: Some(1), solvers: vec!["pb".into(), "ecbs".into()] };
+        let sel = Selection { instances: Some(1), solvers: vec!["pb".into(), "ecbs".into()], agents: vec![] };
         sel.check(&e).unwrap();
         let kept = sel.tasks(&e);
         // 4 points with one instance each, 2 solvers
@@ -717,6 +739,14 @@ alpha = 4
         let unknown = Selection { solvers: vec!["lacam".into()], ..Selection::default() };
         assert!(unknown.check(&e).unwrap_err().to_string().contains("dp2"));
         assert!(Selection { instances: Some(0), ..Selection::default() }.check(&e).is_err());
+        // by agent count: only the points with 10 agents, and a count no family has is refused
+        let tens = Selection { agents: vec![10], ..Selection::default() };
+        tens.check(&e).unwrap();
+        let kept = tens.tasks(&e);
+        assert!(!kept.is_empty() && kept.iter().all(|t| t.instance.agents == 10), "{kept:?}");
+        assert!(kept.len() < full.len());
+        let none = Selection { agents: vec![11], ..Selection::default() };
+        assert!(none.check(&e).unwrap_err().to_string().contains("no point with 11 agents"));
     }
 
     #[test]
