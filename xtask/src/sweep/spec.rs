@@ -829,7 +829,9 @@ alpha = 4
                 "pb-shanghai",
                 "pb-shanghai-root",
                 "pb-warehouse",
-                "target-reasoning"
+                "symmetry-peers",
+                "target-reasoning",
+                "warehouse-scale"
             ]
         );
     }
