@@ -1,8 +1,10 @@
 //! Node construction and expansion (docs/design.md section 2): the root with every agent
 //! planned against the agents planned before it, the split on a conflict into two
 //! children with one new constraint each (or, with [`Reasoning`], the target split of
-//! `crate::reasoning` or the corridor split of `crate::corridor`), incremental conflict upkeep, and bypass (Boyarski et al. 2015 in
-//! the bounded form of EECBS).
+//! `crate::reasoning`, the corridor split of `crate::corridor` or the rectangle split of
+//! `crate::rectangle`, whose children add a barrier of vertex constraints each),
+//! incremental conflict upkeep, and bypass (Boyarski et al. 2015 in the bounded form of
+//! EECBS).
 //!
 //! An [`Expander`] owns one thread's scratch space (focal search, constraint set, CAT),
 //! so the parallel solvers run one per thread over shared [`Problem`] data.
@@ -12,6 +14,7 @@ use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::corridor;
 use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
 use crate::reasoning::{self, Reasoning};
+use crate::rectangle;
 use lowlevel::{
     Arrival, ArrivalQuery, Cat, Constraint, ConstraintSet, DistTable, Failure, FocalSearch, Query, SyncedCat,
     build_all, threshold_of,
@@ -88,6 +91,36 @@ pub struct ExpandCounters {
     pub target_splits: u64,
     /// Splits made by corridor reasoning ([`Reasoning::corridor`]).
     pub corridor_splits: u64,
+    /// Splits made by rectangle reasoning ([`Reasoning::rectangle`]).
+    pub rectangle_splits: u64,
+}
+
+/// One child of a split: its agent, the constraint it adds, and the others it adds with
+/// it (a barrier's other cells; empty for every other split).
+#[derive(Clone, Debug)]
+struct Branch {
+    agent: u32,
+    constraint: Constraint,
+    more: Box<[Constraint]>,
+}
+
+impl From<(u32, Constraint)> for Branch {
+    fn from((agent, constraint): (u32, Constraint)) -> Branch {
+        Branch { agent, constraint, more: Box::default() }
+    }
+}
+
+impl Branch {
+    /// A barrier's branch (never empty: the agent's current path stands on one of its
+    /// cells).
+    fn barrier((agent, cons): (u32, Vec<Constraint>)) -> Branch {
+        let (&constraint, more) = cons.split_first().expect("a barrier has a cell");
+        Branch { agent, constraint, more: more.into() }
+    }
+
+    fn all(&self) -> impl Iterator<Item = Constraint> + '_ {
+        std::iter::once(self.constraint).chain(self.more.iter().copied())
+    }
 }
 
 /// The scratch space of one low-level search: the search, its constraints and the CAT
@@ -108,11 +141,12 @@ impl Scratch {
         self.cat.cat().bytes() + self.search.bytes()
     }
 
-    /// Sets the constraints of `agent` in `node`'s child with `constraint` added, and the
-    /// CAT to the node's other agents.
-    fn prepare(&mut self, p: &Problem, node: &HlNode, agent: u32, constraint: Constraint) {
+    /// Sets the constraints of the agent of `branch` in `node`'s child with the branch's
+    /// added, and the CAT to the node's other agents.
+    fn prepare(&mut self, p: &Problem, node: &HlNode, branch: &Branch) {
+        let agent = branch.agent;
         let goal = p.instance.goals[agent as usize];
-        self.cons.reset(goal, std::iter::once(constraint).chain(node.constraints_of(agent)));
+        self.cons.reset(goal, branch.all().chain(node.constraints_of(agent)));
         self.cat.sync(&node.paths, Some(agent as usize), same_path);
     }
 
@@ -280,15 +314,15 @@ impl Expander {
         Ok(HlNode::root(paths, lbs, conflicts))
     }
 
-    /// The two branches of the split of `node` on `conflict`: the target split or the
-    /// corridor split when [`Expander::reasoning`] asks for it and it applies, else the
-    /// plain one.
-    fn branches(&mut self, conflict: &Conflict, node: &HlNode) -> [(u32, Constraint); 2] {
+    /// The two branches of the split of `node` on `conflict`: the target split, the
+    /// corridor split or the rectangle split, the first in that order that
+    /// [`Expander::reasoning`] asks for and that applies, else the plain one.
+    fn branches(&mut self, conflict: &Conflict, node: &HlNode) -> [Branch; 2] {
         if self.reasoning.target
             && let Some(b) = reasoning::target_branches(conflict, &node.paths, self.goals())
         {
             self.counters.target_splits += 1;
-            return b;
+            return b.map(Branch::from);
         }
         if self.reasoning.corridor {
             let p = &*self.problem;
@@ -306,10 +340,17 @@ impl Expander {
             };
             if let Some(b) = corridor::corridor_branches(conflict, &inst.grid, &inst.starts, &node.paths, earliest) {
                 self.counters.corridor_splits += 1;
-                return b;
+                return b.map(Branch::from);
             }
         }
-        conflict.branches()
+        if self.reasoning.rectangle {
+            let inst = &self.problem.instance;
+            if let Some(b) = rectangle::rectangle_branches(conflict, &inst.grid, &inst.starts, &node.paths) {
+                self.counters.rectangle_splits += 1;
+                return b.map(Branch::barrier);
+            }
+        }
+        conflict.branches().map(Branch::from)
     }
 
     /// Splits `node` on its chosen conflict, or bypasses. `lb_min` is the current global
@@ -327,29 +368,29 @@ impl Expander {
         let mut ahead = [None, None];
         if let Some((join, second)) = self.second.as_mut() {
             let p = &*self.problem;
-            let ([(a0, c0), (a1, c1)], cap) = (branches, self.effort_cap);
+            let ([b0, b1], cap) = (&branches, self.effort_cap);
             let (main, node) = (&mut self.main, &node);
             let [r0, r1] = &mut ahead;
             // Each side syncs its own CAT: the first sync builds a whole table.
             join(
                 &mut || {
-                    main.prepare(p, node, a0, c0);
-                    *r0 = Some(main.plan(p, a0 as usize, None, cap, budget));
+                    main.prepare(p, node, b0);
+                    *r0 = Some(main.plan(p, b0.agent as usize, None, cap, budget));
                 },
                 &mut || {
-                    second.prepare(p, node, a1, c1);
-                    *r1 = Some(second.plan(p, a1 as usize, None, cap, budget));
+                    second.prepare(p, node, b1);
+                    *r1 = Some(second.plan(p, b1.agent as usize, None, cap, budget));
                 },
             );
             self.counters.ll_searches += 2;
         }
-        for (i, (agent, constraint)) in branches.into_iter().enumerate() {
-            let link = Arc::new(ConstraintLink { agent, constraint, parent: node.constraints.clone() });
+        for (i, branch) in branches.into_iter().enumerate() {
+            let agent = branch.agent;
             let a = agent as usize;
             let planned = match ahead[i].take() {
                 Some(r) => r,
                 None => {
-                    self.main.prepare(&self.problem, &node, agent, constraint);
+                    self.main.prepare(&self.problem, &node, &branch);
                     self.plan(a, None, budget)
                 }
             };
@@ -384,6 +425,8 @@ impl Expander {
                 self.counters.bypasses += 1;
                 return Ok(Expansion::Bypassed(node));
             }
+            let Branch { constraint, more, .. } = branch;
+            let link = Arc::new(ConstraintLink { agent, constraint, more, parent: node.constraints.clone() });
             let mut paths = node.paths.clone();
             paths[a] = new_path;
             let mut lbs = node.lbs.clone();

@@ -1,6 +1,6 @@
 //! Serial ECBS (docs/design.md section 2) and its building blocks, public so that the
 //! parallel solvers reuse them: conflict detection, the high-level node, the focal
-//! queue, the expander (split, target and corridor reasoning, incremental conflicts, bypass), the shell of a
+//! queue, the expander (split, target, corridor and rectangle reasoning, incremental conflicts, bypass), the shell of a
 //! run, and
 //! the background freeing of large trees.
 
@@ -13,6 +13,7 @@ pub mod node;
 pub mod queue;
 pub mod reap;
 pub mod reasoning;
+pub mod rectangle;
 pub mod shell;
 
 pub use bypass::Admission;

@@ -12,13 +12,23 @@ use std::sync::Arc;
 /// A path shared between nodes.
 pub type SharedPath = Arc<[Cell]>;
 
-/// One link of a node's constraint chain: the constraint its split added, then the
-/// parent's chain.
+/// One link of a node's constraint chain: the constraints its split added for one agent
+/// (one, or a rectangle split's barrier: docs/design.md 2.8), then the parent's chain.
 #[derive(Debug)]
 pub struct ConstraintLink {
     pub agent: u32,
     pub constraint: Constraint,
+    /// The split's other constraints on `agent`, after `constraint`: the rest of a
+    /// barrier; empty (no allocation) for every other split.
+    pub more: Box<[Constraint]>,
     pub parent: Option<Arc<ConstraintLink>>,
+}
+
+impl ConstraintLink {
+    /// The constraints this link added.
+    pub fn added(&self) -> impl Iterator<Item = Constraint> + '_ {
+        std::iter::once(self.constraint).chain(self.more.iter().copied())
+    }
 }
 
 /// The two reference counts in front of an `Arc`'s value.
@@ -74,11 +84,12 @@ impl HlNode {
             while let Some(l) = link {
                 link = l.parent.as_deref();
                 if l.agent == agent {
-                    return Some(l.constraint);
+                    return Some(l);
                 }
             }
             None
         })
+        .flat_map(ConstraintLink::added)
     }
 
     /// Estimated bytes this node keeps alive on its own, as the allocator hands them
@@ -98,7 +109,7 @@ impl HlNode {
 
     /// What the node's children share and so keep alive after it is expanded: the paths
     /// it made (the root's every path, a child's the longest, standing for the one its
-    /// split replanned) and its constraint link.
+    /// split replanned) and its constraint link (with a barrier's list).
     pub fn shared_bytes(&self) -> u64 {
         let path = |p: &SharedPath| heap_chunk(ARC_COUNTS + p.len() * std::mem::size_of::<Cell>());
         let paths = if self.depth == 0 {
@@ -106,7 +117,11 @@ impl HlNode {
         } else {
             self.paths.iter().max_by_key(|p| p.len()).map_or(0, path)
         };
-        paths + self.constraints.as_ref().map_or(0, |_| heap_chunk(ARC_COUNTS + std::mem::size_of::<ConstraintLink>()))
+        let link = |l: &Arc<ConstraintLink>| {
+            heap_chunk(ARC_COUNTS + std::mem::size_of::<ConstraintLink>())
+                + heap_chunk(l.more.len() * std::mem::size_of::<Constraint>())
+        };
+        paths + self.constraints.as_ref().map_or(0, link)
     }
 
     /// The conflict to split on under `choice`; every rule is a function of the node

@@ -50,6 +50,10 @@ pub struct Reasoning {
     /// Split conflicts of two agents crossing a corridor by
     /// [`crate::corridor::corridor_branches`] (after the target split, when both apply).
     pub corridor: bool,
+    /// Split vertex conflicts of two agents crossing a rectangle at right angles by
+    /// [`crate::rectangle::rectangle_branches`] (after the target and corridor splits,
+    /// when more than one applies).
+    pub rectangle: bool,
 }
 
 /// The target split of `conflict` among `paths` (agent `x` goes to `goals[x]`), or `None`

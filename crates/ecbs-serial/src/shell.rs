@@ -104,6 +104,7 @@ pub fn add_counters(stats: &mut Stats, ex: &Expander) {
     stats.bypasses += ex.counters.bypasses;
     stats.target_splits += ex.counters.target_splits;
     stats.corridor_splits += ex.counters.corridor_splits;
+    stats.rectangle_splits += ex.counters.rectangle_splits;
 }
 
 /// The solution of a conflict-free node, trimmed.

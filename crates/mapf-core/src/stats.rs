@@ -38,6 +38,9 @@ pub struct Stats {
     /// Splits made by corridor reasoning (docs/design.md section 2.7; runs with it on only).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub corridor_splits: u64,
+    /// Splits made by rectangle reasoning (docs/design.md section 2.8; runs with it on only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rectangle_splits: u64,
     pub soc: Option<u64>,
     pub makespan: Option<u64>,
     /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.

@@ -112,6 +112,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_reasoning: Option<bool>,
 
+    /// Split a vertex conflict of two agents crossing a rectangle at right angles by barriers on its far sides (docs/design.md 2.8) [default: off]
+    #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rectangle_reasoning: Option<bool>,
+
     /// dp-ecbs: how the threads share the search [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -198,6 +203,7 @@ impl Default for SolverSpec {
             ll_greed: None,
             target_reasoning: None,
             corridor_reasoning: None,
+            rectangle_reasoning: None,
             distribution: None,
             alpha: None,
             min_yield: None,
@@ -250,6 +256,7 @@ impl SolverSpec {
             (opt("ll-greed", self.ll_greed), EVERY),
             (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
             (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
+            (opt("rectangle-reasoning", self.rectangle_reasoning.map(parse::on_off_name)), EVERY),
             (opt("distribution", self.distribution.map(Distribution::name)), DP),
             (opt("alpha", self.alpha), PB),
             (opt("min-yield", self.min_yield), PB),
@@ -350,6 +357,7 @@ impl SolverSpec {
             reasoning: Reasoning {
                 target: self.target_reasoning.unwrap_or(defaults.reasoning.target),
                 corridor: self.corridor_reasoning.unwrap_or(defaults.reasoning.corridor),
+                rectangle: self.rectangle_reasoning.unwrap_or(defaults.reasoning.rectangle),
             },
             ..defaults
         };
@@ -481,15 +489,22 @@ mod tests {
                 assert_eq!(spec.corridor_reasoning, Some(switch == "on"));
                 assert!(spec.options().ends_with(&format!("--corridor-reasoning {switch}")), "{}", spec.options());
                 assert!(spec.build().is_ok(), "{algo}");
+                let spec = parse(&format!("--algo {algo} --rectangle-reasoning {switch}")).unwrap();
+                assert_eq!(spec.rectangle_reasoning, Some(switch == "on"));
+                assert!(spec.options().ends_with(&format!("--rectangle-reasoning {switch}")), "{}", spec.options());
+                assert!(spec.build().is_ok(), "{algo}");
             }
         }
         assert!(parse("--target-reasoning yes").is_err());
         assert!(parse("--corridor-reasoning yes").is_err());
+        assert!(parse("--rectangle-reasoning yes").is_err());
         let from_toml: SolverSpec = toml::from_str("algo = \"pb-ecbs\"\ntarget_reasoning = true\n").unwrap();
         assert_eq!(from_toml, parse("--algo pb-ecbs --target-reasoning on").unwrap());
         let both: SolverSpec =
             toml::from_str("algo = \"dp-ecbs\"\ntarget_reasoning = true\ncorridor_reasoning = true\n").unwrap();
         assert_eq!(both, parse("--algo dp-ecbs --target-reasoning on --corridor-reasoning on").unwrap());
+        let all: SolverSpec = toml::from_str("algo = \"ecbs\"\nrectangle_reasoning = true\ncorridor_reasoning = false\n").unwrap();
+        assert_eq!(all, parse("--algo ecbs --corridor-reasoning off --rectangle-reasoning on").unwrap());
     }
 
     #[test]

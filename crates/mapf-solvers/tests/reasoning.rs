@@ -111,10 +111,10 @@ fn fail<T>(msg: String) -> Result<T, TestCaseError> {
     Err(TestCaseError::fail(msg))
 }
 
-const OFF: Reasoning = Reasoning { target: false, corridor: false };
-const TARGET: Reasoning = Reasoning { target: true, corridor: false };
-const CORRIDOR: Reasoning = Reasoning { target: false, corridor: true };
-const BOTH: Reasoning = Reasoning { target: true, corridor: true };
+const OFF: Reasoning = Reasoning { target: false, corridor: false, rectangle: false };
+const TARGET: Reasoning = Reasoning { target: true, corridor: false, rectangle: false };
+const CORRIDOR: Reasoning = Reasoning { target: false, corridor: true, rectangle: false };
+const BOTH: Reasoning = Reasoning { target: true, corridor: true, rectangle: false };
 
 /// Serial ECBS with `reasoning`, through the shell's own expander: the outcome and its
 /// stats (with the splits each reasoning made).

@@ -228,7 +228,7 @@ impl ParallelBypass {
         while let Some(l) = link {
             let s = self.slot[l.agent as usize];
             if s != u32::MAX {
-                lists[s as usize].push(l.constraint);
+                lists[s as usize].extend(l.added());
             }
             link = l.parent.as_deref();
         }

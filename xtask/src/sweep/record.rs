@@ -115,11 +115,14 @@ pub struct Record {
     pub soc_before_improve: Option<u64>,
     #[serde(default)]
     pub ll_expanded: Option<u64>,
-    /// Splits made by target and corridor reasoning (our solvers, when they made any).
+    /// Splits made by target, corridor and rectangle reasoning (our solvers, when they
+    /// made any).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_splits: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_splits: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rectangle_splits: Option<u64>,
     /// Peak resident set size of the child, kB.
     #[serde(default)]
     pub peak_rss_kb: Option<u64>,

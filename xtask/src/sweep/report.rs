@@ -661,6 +661,7 @@ threads = 2
             ll_expanded: Some(1000),
             target_splits: None,
             corridor_splits: None,
+            rectangle_splits: None,
             peak_rss_kb: Some(2048),
             git_rev: Some("abc1234".into()),
             git_dirty: Some(false),

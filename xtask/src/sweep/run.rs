@@ -230,6 +230,7 @@ pub(crate) fn empty_record(experiment: &Experiment, task: &Task, spec: &SolverEn
         ll_expanded: None,
         target_splits: None,
         corridor_splits: None,
+        rectangle_splits: None,
         peak_rss_kb: None,
         git_rev: machine.git_rev.clone(),
         git_dirty: machine.git_dirty,
@@ -313,6 +314,7 @@ fn ours(r: &mut Record, outcome: ChildOutcome) -> Result<(), Interrupted> {
             r.ll_expanded = Some(s.ll_expanded);
             r.target_splits = (s.target_splits > 0).then_some(s.target_splits);
             r.corridor_splits = (s.corridor_splits > 0).then_some(s.corridor_splits);
+            r.rectangle_splits = (s.rectangle_splits > 0).then_some(s.rectangle_splits);
             r.root_s = s.phase_ms.root.map(|ms| ms / 1e3);
             r.distances_s = s.phase_ms.distances.map(|ms| ms / 1e3);
             r.improve_s = s.phase_ms.improve.map(|ms| ms / 1e3);
