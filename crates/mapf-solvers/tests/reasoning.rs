@@ -1,14 +1,17 @@
-//! Target and corridor reasoning (docs/design.md sections 2.6 and 2.7) against the exact
-//! solver, in every solver of the ECBS family: on small maps built to hold corridors,
-//! dead-end pockets and goals in the way, and on random tiny maps, every plan of serial
-//! ECBS, DP-ECBS and PB-ECBS with `--target-reasoning on`, `--corridor-reasoning on` or
-//! both is valid with `LB <= OPT`, `SOC <= w * LB` and `SOC <= w * OPT` for w in {1,
-//! 1.5, 2}; no instance the exact solver solves ends `Infeasible`, and none it proves
-//! infeasible gets a plan. The runs count their splits (`stats.target_splits`,
-//! `stats.corridor_splits`), so the test fails if a reasoning never fires. On larger
-//! grids with up to 10 agents (no exact solver) every plan is valid and within `w * LB`.
-//! Two hand-built instances show what each split is for: a goal in a corridor, and two
-//! agents crossing a long corridor with a bay. Expansion caps only, never the clock.
+//! Target, corridor and rectangle reasoning (docs/design.md sections 2.6 to 2.8) against
+//! the exact solver, in every solver of the ECBS family: on small maps built to hold
+//! corridors, dead-end pockets and goals in the way, on random tiny maps, and (rectangle
+//! reasoning) on small open grids with agents crossing perpendicular lanes, every plan of
+//! serial ECBS, DP-ECBS and PB-ECBS with `--target-reasoning on`, `--corridor-reasoning
+//! on`, `--rectangle-reasoning on` or several is valid with `LB <= OPT`, `SOC <= w * LB`
+//! and `SOC <= w * OPT` for w in {1, 1.5, 2}; no instance the exact solver solves ends
+//! `Infeasible`, and none it proves infeasible gets a plan. The runs count their splits
+//! (`stats.target_splits`, `stats.corridor_splits`, `stats.rectangle_splits`), so the
+//! test fails if a reasoning never fires. On larger grids with up to 10 agents (no exact
+//! solver) every plan is valid and within `w * LB`. Hand-built instances show what each
+//! split is for: a goal in a corridor, two agents crossing a long corridor with a bay,
+//! and two agents crossing an open room at right angles. Expansion caps only, never the
+//! clock.
 
 use ecbs_serial::ecbs::{EcbsConfig, run};
 use ecbs_serial::{Problem, Reasoning, shell};
@@ -103,6 +106,11 @@ struct Tally {
     pb_target_splits: u64,
     dp_corridor_splits: u64,
     pb_corridor_splits: u64,
+    /// Rectangle splits of the serial runs, the runs with one, and the parallel runs'.
+    rectangle_splits: u64,
+    runs_with_rectangle_splits: u64,
+    dp_rectangle_splits: u64,
+    pb_rectangle_splits: u64,
     /// Checks that failed (the property stops at the first, so this stays 0 on a pass).
     false_results: u64,
 }
@@ -115,6 +123,8 @@ const OFF: Reasoning = Reasoning { target: false, corridor: false, rectangle: fa
 const TARGET: Reasoning = Reasoning { target: true, corridor: false, rectangle: false };
 const CORRIDOR: Reasoning = Reasoning { target: false, corridor: true, rectangle: false };
 const BOTH: Reasoning = Reasoning { target: true, corridor: true, rectangle: false };
+const RECTANGLE: Reasoning = Reasoning { target: false, corridor: false, rectangle: true };
+const ALL: Reasoning = Reasoning { target: true, corridor: true, rectangle: true };
 
 /// Serial ECBS with `reasoning`, through the shell's own expander: the outcome and its
 /// stats (with the splits each reasoning made).
@@ -130,6 +140,8 @@ fn serial(inst: &Instance, w: f64, reasoning: Reasoning, cap: u64) -> (Outcome, 
     shell::add_counters(&mut stats, &ex);
     assert_eq!(stats.target_splits, ex.counters.target_splits, "the stats count the splits");
     assert_eq!(stats.corridor_splits, ex.counters.corridor_splits, "the stats count the splits");
+    assert_eq!(stats.rectangle_splits, ex.counters.rectangle_splits, "the stats count the splits");
+    assert!(reasoning.rectangle || stats.rectangle_splits == 0, "rectangle splits with the reasoning off");
     assert!(reasoning.target || stats.target_splits == 0, "target splits with the reasoning off");
     assert!(reasoning.corridor || stats.corridor_splits == 0, "corridor splits with the reasoning off");
     (outcome, stats)
@@ -143,6 +155,7 @@ fn parallel(algo: Algo, w: f64, reasoning: Reasoning) -> SolverSpec {
         threads: Some(2),
         target_reasoning: Some(reasoning.target),
         corridor_reasoning: Some(reasoning.corridor),
+        rectangle_reasoning: Some(reasoning.rectangle),
         alpha: (algo == Algo::PbEcbs).then_some(1),
         ..SolverSpec::default()
     }
@@ -211,10 +224,12 @@ fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Resu
                 Algo::DpEcbs => {
                     t.dp_target_splits += r.stats.target_splits;
                     t.dp_corridor_splits += r.stats.corridor_splits;
+                    t.dp_rectangle_splits += r.stats.rectangle_splits;
                 }
                 _ => {
                     t.pb_target_splits += r.stats.target_splits;
                     t.pb_corridor_splits += r.stats.corridor_splits;
+                    t.pb_rectangle_splits += r.stats.rectangle_splits;
                 }
             }
         }
@@ -223,6 +238,8 @@ fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Resu
         t.runs_with_target_splits += u64::from(stats.target_splits > 0);
         t.corridor_splits += stats.corridor_splits;
         t.runs_with_corridor_splits += u64::from(stats.corridor_splits > 0);
+        t.rectangle_splits += stats.rectangle_splits;
+        t.runs_with_rectangle_splits += u64::from(stats.rectangle_splits > 0);
         if opt.is_some() {
             t.serial_runs += 1;
             t.serial_capped += u64::from(capped);
@@ -245,14 +262,15 @@ fn runner(cases: u32) -> TestRunner {
 }
 
 /// Runs [`check_case`] with `reasoning` on `cases` cases of `strategy`, and asks each
-/// solver for at least `min_splits.0` target splits when target reasoning is on and
-/// `min_splits.1` corridor splits when corridor reasoning is.
+/// solver for at least `min_splits.0` target splits when target reasoning is on,
+/// `min_splits.1` corridor splits when corridor reasoning is and `min_splits.2` rectangle
+/// splits when rectangle reasoning is.
 fn check_all(
     name: &str,
     strategy: impl Strategy<Value = Case>,
     cases: u32,
     reasoning: Reasoning,
-    min_splits: (u64, u64),
+    min_splits: (u64, u64, u64),
 ) {
     let tally = RefCell::new(Tally::default());
     let result = runner(cases).run(&strategy, |case| check_case(&case, reasoning, &tally));
@@ -265,8 +283,13 @@ fn check_all(
     assert!(t.exact_solved * 2 >= t.cases, "mostly solvable cases: {t:?}");
     let target = [("ecbs", t.target_splits), ("dp-ecbs", t.dp_target_splits), ("pb-ecbs", t.pb_target_splits)];
     let corridor = [("ecbs", t.corridor_splits), ("dp-ecbs", t.dp_corridor_splits), ("pb-ecbs", t.pb_corridor_splits)];
-    let wanted =
-        [(reasoning.target, "target", target, min_splits.0), (reasoning.corridor, "corridor", corridor, min_splits.1)];
+    let rectangle =
+        [("ecbs", t.rectangle_splits), ("dp-ecbs", t.dp_rectangle_splits), ("pb-ecbs", t.pb_rectangle_splits)];
+    let wanted = [
+        (reasoning.target, "target", target, min_splits.0),
+        (reasoning.corridor, "corridor", corridor, min_splits.1),
+        (reasoning.rectangle, "rectangle", rectangle, min_splits.2),
+    ];
     for (on, what, splits, min) in wanted {
         for (solver, n) in splits.into_iter().filter(|_| on) {
             assert!(n >= min, "{what} reasoning fired {n} times in {solver}: {t:?}");
@@ -282,27 +305,103 @@ fn check_all(
 /// Maps with corridors, pockets and goals in the way.
 #[test]
 fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, TARGET, (100, 0));
+    check_all("built maps", built_cases(), 200, TARGET, (100, 0, 0));
 }
 
 /// Random tiny maps, 1-3 agents anywhere (some infeasible).
 #[test]
 fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, (10, 0));
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, (10, 0, 0));
 }
 
 /// Corridor reasoning alone on the maps with corridors.
 #[test]
 fn corridor_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, CORRIDOR, (0, 20));
+    check_all("built maps", built_cases(), 200, CORRIDOR, (0, 20, 0));
 }
 
 /// Both reasonings on the maps with corridors and on random tiny maps.
 #[test]
 fn target_and_corridor_reasoning_keep_the_bounds() {
-    check_all("built maps", built_cases(), 150, BOTH, (50, 20));
+    check_all("built maps", built_cases(), 150, BOTH, (50, 20, 0));
     // corridors are rare on random tiny maps: the split fires in a few runs, or none
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0));
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0, 0));
+}
+
+/// Small open grids (4x4 to 5x5, a blocked cell or none) where agent 0 crosses from the
+/// left column to the right and agent 1 from the top row to the bottom, both starting
+/// `d` cells from the corner where their lanes cross (so that straight paths meet), the
+/// whole mirrored at random and with a third agent anywhere half the time.
+fn crossing_cases() -> impl Strategy<Value = Case> {
+    (4u32..=5, any::<u64>()).prop_map(|(n, seed)| {
+        let mut r = seed;
+        let mut next = |m: u32| {
+            r = r.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((r >> 33) % m as u64) as u32
+        };
+        let d = 1 + next(n - 2);
+        let (y1, x1) = (d + next(n - 1 - d), d + next(n - d));
+        let (fx, fy) = (next(2) == 1, next(2) == 1);
+        let flip = |(x, y): (u32, u32)| (if fx { n - 1 - x } else { x }, if fy { n - 1 - y } else { y });
+        let mut agents = vec![(flip((0, d)), flip((n - 1, y1))), (flip((d, 0)), flip((x1, n - 1)))];
+        let mut rows: Vec<Vec<u8>> = vec![vec![b'.'; n as usize]; n as usize];
+        let used = |c: (u32, u32), agents: &[((u32, u32), (u32, u32))]| agents.iter().any(|&(s, g)| s == c || g == c);
+        if next(2) == 1 {
+            let c = (next(n), next(n));
+            if !used(c, &agents) {
+                rows[c.1 as usize][c.0 as usize] = b'@';
+            }
+        }
+        if next(2) == 1 {
+            let free = |c: (u32, u32)| rows[c.1 as usize][c.0 as usize] == b'.';
+            let (s, g) = ((next(n), next(n)), (next(n), next(n)));
+            if free(s) && free(g) && !used(s, &agents) && !used(g, &agents) && s != g {
+                agents.push((s, g));
+            }
+        }
+        let rows: Vec<String> = rows.into_iter().map(|r| String::from_utf8(r).unwrap()).collect();
+        let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+        Case::from_rows(&rows, &agents)
+    })
+}
+
+/// Rectangle reasoning alone on crossing lanes, and with the other two on the maps with
+/// corridors and random tiny maps.
+#[test]
+fn rectangle_reasoning_keeps_the_bounds() {
+    check_all("crossing lanes", crossing_cases(), 60, RECTANGLE, (0, 0, 20));
+    check_all("crossing lanes", crossing_cases(), 30, ALL, (0, 0, 5));
+    check_all("built maps", built_cases(), 40, ALL, (5, 2, 0));
+}
+
+/// Two agents cross an open 9x9 room at right angles, agent 0 from (0, 4) to (8, 7) and
+/// agent 1 from (4, 0) to (7, 8): every shortest path of agent 0 crosses the rectangle
+/// (4, 4)-(7, 7) from left to right, every one of agent 1 from top to bottom, both
+/// four steps after their start, so every pair of them meets in it at the same time. With w = 1 the plain split tries the cells of the
+/// rectangle one by one before either agent's bound rises; the rectangle split moves one
+/// agent's crossing past the other's at once.
+#[test]
+fn crossing_an_open_room_takes_the_rectangle_split() {
+    let rows = ["........."; 9];
+    let case = Case::from_rows(&rows, &[((0, 4), (8, 7)), ((4, 0), (7, 8))]);
+    let inst = case.instance();
+    for w in WS {
+        let (off, off_stats) = serial(&inst, w, OFF, CAP);
+        let (on, on_stats) = serial(&inst, w, RECTANGLE, CAP);
+        let lb = on_stats.lb.unwrap_or_else(|| panic!("w {w}: not solved with the reasoning: {on:?}"));
+        check(&inst, "on", w, &on, Some(lb), Some(lb)).unwrap();
+        match off_stats.lb {
+            Some(lb) => check(&inst, "off", w, &off, Some(lb), Some(lb)).unwrap(),
+            None => assert!(w == 1.0 && matches!(off, Outcome::ResourceLimit(Limit::Expansions)), "w {w}: {off:?}"),
+        }
+        let (n_off, n_on) = (off_stats.hl_expanded, on_stats.hl_expanded);
+        eprintln!("open room crossing, w {w}: {n_off} expansions off, {n_on} on ({} rectangle splits)", on_stats.rectangle_splits);
+        assert!(n_on <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
+        if w == 1.0 {
+            assert!(on_stats.rectangle_splits >= 1, "w {w}: no rectangle split");
+            assert!(n_on * 10 <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
+        }
+    }
 }
 
 /// The target split on the instance it is made for: agent 1's goal is in the middle of
