@@ -156,8 +156,7 @@ pub fn rectangle_of(conflict: &Conflict, grid: &Grid, paths: &[impl AsRef<[Cell]
         return None;
     }
     // where each current path first reaches its far side, within its monotone prefix
-    let th = monotone_until(grid, ph);
-    let tv = monotone_until(grid, pv);
+    let (th, tv) = if h == a { (ta, tb) } else { (tb, ta) };
     let h_exit = ph[..=th].iter().map(|&x| o(c(x))).find(|p| p.0 == far.0)?;
     let v_exit = pv[..=tv].iter().map(|&x| o(c(x))).find(|p| p.1 == far.1)?;
     if h_exit.1 > far.1 || v_exit.0 > far.0 {

@@ -328,6 +328,21 @@ fn target_and_corridor_reasoning_keep_the_bounds() {
     check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0, 0));
 }
 
+/// Serial ECBS on `inst` with the reasoning off and with `reasoning`, each plan checked
+/// against its own LB: the stats of both. With the reasoning on it must solve; off, it
+/// may hit [`CAP`] with `w = 1`.
+fn off_and_on(inst: &Instance, w: f64, reasoning: Reasoning) -> (Stats, Stats) {
+    let (off, off_stats) = serial(inst, w, OFF, CAP);
+    let (on, on_stats) = serial(inst, w, reasoning, CAP);
+    let lb = on_stats.lb.unwrap_or_else(|| panic!("w {w}: not solved with the reasoning: {on:?}"));
+    check(inst, "on", w, &on, Some(lb), Some(lb)).unwrap();
+    match off_stats.lb {
+        Some(lb) => check(inst, "off", w, &off, Some(lb), Some(lb)).unwrap(),
+        None => assert!(w == 1.0 && matches!(off, Outcome::ResourceLimit(Limit::Expansions)), "w {w}: {off:?}"),
+    }
+    (off_stats, on_stats)
+}
+
 /// Small open grids (4x4 to 5x5, a blocked cell or none) where agent 0 crosses from the
 /// left column to the right and agent 1 from the top row to the bottom, both starting
 /// `d` cells from the corner where their lanes cross (so that straight paths meet), the
@@ -386,14 +401,7 @@ fn crossing_an_open_room_takes_the_rectangle_split() {
     let case = Case::from_rows(&rows, &[((0, 4), (8, 7)), ((4, 0), (7, 8))]);
     let inst = case.instance();
     for w in WS {
-        let (off, off_stats) = serial(&inst, w, OFF, CAP);
-        let (on, on_stats) = serial(&inst, w, RECTANGLE, CAP);
-        let lb = on_stats.lb.unwrap_or_else(|| panic!("w {w}: not solved with the reasoning: {on:?}"));
-        check(&inst, "on", w, &on, Some(lb), Some(lb)).unwrap();
-        match off_stats.lb {
-            Some(lb) => check(&inst, "off", w, &off, Some(lb), Some(lb)).unwrap(),
-            None => assert!(w == 1.0 && matches!(off, Outcome::ResourceLimit(Limit::Expansions)), "w {w}: {off:?}"),
-        }
+        let (off_stats, on_stats) = off_and_on(&inst, w, RECTANGLE);
         let (n_off, n_on) = (off_stats.hl_expanded, on_stats.hl_expanded);
         eprintln!("open room crossing, w {w}: {n_off} expansions off, {n_on} on ({} rectangle splits)", on_stats.rectangle_splits);
         assert!(n_on <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
@@ -511,14 +519,7 @@ fn a_swap_in_a_long_corridor_takes_the_corridor_split() {
         let case = Case::from_rows(&rows, &[((0, 1), (16, 1)), ((16, 1), (0, 1))]);
         let inst = case.instance();
         for w in WS {
-            let (off, off_stats) = serial(&inst, w, OFF, CAP);
-            let (on, on_stats) = serial(&inst, w, CORRIDOR, CAP);
-            let lb = on_stats.lb.unwrap_or_else(|| panic!("w {w}: not solved with the reasoning: {on:?}"));
-            check(&inst, "on", w, &on, Some(lb), Some(lb)).unwrap();
-            match off_stats.lb {
-                Some(lb) => check(&inst, "off", w, &off, Some(lb), Some(lb)).unwrap(),
-                None => assert!(w == 1.0 && matches!(off, Outcome::ResourceLimit(Limit::Expansions)), "w {w}: {off:?}"),
-            }
+            let (off_stats, on_stats) = off_and_on(&inst, w, CORRIDOR);
             assert!(on_stats.corridor_splits >= 1, "w {w}: no corridor split");
             let (n_off, n_on) = (off_stats.hl_expanded, on_stats.hl_expanded);
             eprintln!("corridor swap {}, w {w}: {n_off} expansions off, {n_on} on", rows[2]);

@@ -799,6 +799,7 @@ alpha = 4
                 "pb-shanghai",
                 "pb-shanghai-root",
                 "pb-warehouse",
+                "rectangle-reasoning",
                 "target-reasoning"
             ]
         );
