@@ -503,7 +503,8 @@ mod tests {
         let both: SolverSpec =
             toml::from_str("algo = \"dp-ecbs\"\ntarget_reasoning = true\ncorridor_reasoning = true\n").unwrap();
         assert_eq!(both, parse("--algo dp-ecbs --target-reasoning on --corridor-reasoning on").unwrap());
-        let all: SolverSpec = toml::from_str("algo = \"ecbs\"\nrectangle_reasoning = true\ncorridor_reasoning = false\n").unwrap();
+        let all: SolverSpec =
+            toml::from_str("algo = \"ecbs\"\nrectangle_reasoning = true\ncorridor_reasoning = false\n").unwrap();
         assert_eq!(all, parse("--algo ecbs --corridor-reasoning off --rectangle-reasoning on").unwrap());
     }
 

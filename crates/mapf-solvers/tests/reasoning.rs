@@ -23,7 +23,7 @@ use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 use std::cell::RefCell;
 use std::sync::Arc;
 use test_support::reference::ExactSolver;
-use test_support::tiny::{Case, cases};
+use test_support::tiny::{Case, Endpoints, cases};
 
 /// High-level expansions of a run on a solvable (or unknown) instance, and on one the
 /// exact solver proved infeasible.
@@ -360,7 +360,7 @@ fn crossing_cases() -> impl Strategy<Value = Case> {
         let flip = |(x, y): (u32, u32)| (if fx { n - 1 - x } else { x }, if fy { n - 1 - y } else { y });
         let mut agents = vec![(flip((0, d)), flip((n - 1, y1))), (flip((d, 0)), flip((x1, n - 1)))];
         let mut rows: Vec<Vec<u8>> = vec![vec![b'.'; n as usize]; n as usize];
-        let used = |c: (u32, u32), agents: &[((u32, u32), (u32, u32))]| agents.iter().any(|&(s, g)| s == c || g == c);
+        let used = |c: (u32, u32), agents: &[Endpoints]| agents.iter().any(|&(s, g)| s == c || g == c);
         if next(2) == 1 {
             let c = (next(n), next(n));
             if !used(c, &agents) {
@@ -403,7 +403,10 @@ fn crossing_an_open_room_takes_the_rectangle_split() {
     for w in WS {
         let (off_stats, on_stats) = off_and_on(&inst, w, RECTANGLE);
         let (n_off, n_on) = (off_stats.hl_expanded, on_stats.hl_expanded);
-        eprintln!("open room crossing, w {w}: {n_off} expansions off, {n_on} on ({} rectangle splits)", on_stats.rectangle_splits);
+        eprintln!(
+            "open room crossing, w {w}: {n_off} expansions off, {n_on} on ({} rectangle splits)",
+            on_stats.rectangle_splits
+        );
         assert!(n_on <= n_off, "w {w}: {n_on} expansions on, {n_off} off");
         if w == 1.0 {
             assert!(on_stats.rectangle_splits >= 1, "w {w}: no rectangle split");
