@@ -112,7 +112,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_reasoning: Option<bool>,
 
-    /// Split a vertex conflict of two agents crossing a rectangle at right angles by barriers on its far sides (docs/design.md 2.8) [default: off]
+    /// Split a conflict of two agents crossing a rectangle at right angles by a barrier on each (docs/design.md 2.8) [default: off]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
