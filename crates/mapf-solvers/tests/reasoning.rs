@@ -447,10 +447,11 @@ struct LargeTally {
     serial_runs: u64,
     target_splits: u64,
     corridor_splits: u64,
+    rectangle_splits: u64,
 }
 
 /// 6x6 to 8x8 grids with up to 10 agents (no exact solver at this size): every plan of
-/// every solver with both reasonings on is valid with `SOC <= w * LB`, the serial run
+/// every solver with all three reasonings on is valid with `SOC <= w * LB`, the serial run
 /// repeats exactly, and a run never ends `Infeasible` where the reasoning off solves.
 #[test]
 fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
@@ -458,15 +459,15 @@ fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
     let result = runner(40).run(&cases(6..=8, 0.75, 2..=10, true), |case| {
         let inst = case.instance();
         for w in [1.2, 2.0] {
-            let (outcome, stats) = serial(&inst, w, BOTH, CAP);
-            let (again, again_stats) = serial(&inst, w, BOTH, CAP);
+            let (outcome, stats) = serial(&inst, w, ALL, CAP);
+            let (again, again_stats) = serial(&inst, w, ALL, CAP);
             if outcome.solution() != again.solution() || stats.hl_expanded != again_stats.hl_expanded {
                 return fail(format!("w {w}: two serial runs differ"));
             }
             let (off, _) = serial(&inst, w, OFF, CAP);
             let mut runs = vec![("ecbs", outcome, stats.lb)];
             for algo in [Algo::DpEcbs, Algo::PbEcbs] {
-                let spec = parallel(algo, w, BOTH);
+                let spec = parallel(algo, w, ALL);
                 let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(CAP));
                 runs.push((algo.name(), r.outcome, r.stats.lb));
             }
@@ -492,17 +493,19 @@ fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
             t.off_solved += u64::from(off.solution().is_some());
             t.target_splits += stats.target_splits;
             t.corridor_splits += stats.corridor_splits;
+            t.rectangle_splits += stats.rectangle_splits;
         }
         Ok(())
     });
     let t = tally.into_inner();
-    eprintln!("target and corridor reasoning, larger grids: {t:#?}");
+    eprintln!("all three reasonings, larger grids: {t:#?}");
     if let Err(e) = result {
         panic!("{e}");
     }
     assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
     assert!(t.target_splits > 0, "target reasoning never fired: {t:?}");
     assert!(t.corridor_splits > 0, "corridor reasoning never fired: {t:?}");
+    assert!(t.rectangle_splits > 0, "rectangle reasoning never fired: {t:?}");
 }
 
 /// Two agents cross a corridor one cell wide and 13 cells long between two rooms, each
