@@ -829,6 +829,7 @@ alpha = 4
                 "pb-shanghai",
                 "pb-shanghai-root",
                 "pb-warehouse",
+                "rectangle-reasoning",
                 "symmetry-peers",
                 "target-reasoning",
                 "warehouse-scale"
