@@ -3,7 +3,7 @@
 //! conflicts. Returns the first conflict-free node popped within `floor(w * LB_min)`;
 //! `LB_min` at that moment certifies `SOC <= w * LB`. With [`HighLevel::Ees`] the same
 //! loop pops by EECBS's explicit estimation instead ([`crate::ees`], docs/design.md
-//! section 2.8): serial EECBS.
+//! section 2.9): serial EECBS.
 
 use crate::ees::EesQueue;
 use crate::expand::{Expander, Expansion};
@@ -270,6 +270,7 @@ fn search(
         let mut node = queue.pop_next(threshold);
         debug_assert!(node.cost <= threshold_of(w, node.lb), "node cost {} over w * lb {}", node.cost, node.lb);
         bytes -= node.freed_bytes();
+        budget.progress(|p| p.search(ex.counters.expanded, node.conflicts.len(), lb_min));
         if !node.conflicts.is_empty()
             && let Err(s) = hook.before_expand(&mut node, lb_min, ex, budget)
         {

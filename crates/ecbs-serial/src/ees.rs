@@ -1,5 +1,5 @@
 //! The high-level queue of EECBS (Li, Ruml and Koenig 2021; docs/design.md section
-//! 2.8): Explicit Estimation Search over three orders of the same open nodes.
+//! 2.9): Explicit Estimation Search over three orders of the same open nodes.
 //!
 //! - CLEANUP by `lb`: its head gives `LB_min`.
 //! - OPEN by `f_hat = cost + h_hat`, where `h_hat = d * eps_h / (1 - eps_d)` estimates

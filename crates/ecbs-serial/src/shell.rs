@@ -39,7 +39,10 @@ impl Shell<'_> {
         handoff.clear();
         let outcome = match precheck(instance, config.w, budget) {
             Some(o) => o,
-            None => search(Tables { instance, config, handoff }, &mut stats),
+            None => {
+                budget.progress(|p| p.phase(mapf_core::Phase::Distances));
+                search(Tables { instance, config, handoff }, &mut stats)
+            }
         };
         stats.status = Some(outcome.status());
         stats.runtime_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -104,6 +107,7 @@ pub fn add_counters(stats: &mut Stats, ex: &Expander) {
     stats.bypasses += ex.counters.bypasses;
     stats.target_splits += ex.counters.target_splits;
     stats.corridor_splits += ex.counters.corridor_splits;
+    stats.rectangle_splits += ex.counters.rectangle_splits;
 }
 
 /// The solution of a conflict-free node, trimmed.

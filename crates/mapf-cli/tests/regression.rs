@@ -92,7 +92,7 @@ fn solvers() -> Vec<Entry> {
         // PB-ECBS is deterministic at any thread count; alpha = 1 runs its phase here.
         Entry::all("pb-ecbs-t1", 2.0, || pb(1)),
         Entry::all("pb-ecbs-t2", 2.0, || pb(2)),
-        // EECBS's high level in each form (docs/design.md 2.8).
+        // EECBS's high level in each form (docs/design.md 2.9).
         Entry::all("eecbs", 2.0, || {
             Box::new(Ecbs::new(EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() }))
         }),

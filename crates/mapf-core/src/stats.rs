@@ -38,6 +38,9 @@ pub struct Stats {
     /// Splits made by corridor reasoning (docs/design.md section 2.7; runs with it on only).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub corridor_splits: u64,
+    /// Splits made by rectangle reasoning (docs/design.md section 2.8; runs with it on only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rectangle_splits: u64,
     pub soc: Option<u64>,
     pub makespan: Option<u64>,
     /// A lower bound on the optimal SOC; a solved run has `soc <= w * lb`.
@@ -152,7 +155,15 @@ pub struct ImproveFigures {
     /// its groups and what they removed.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub generators: Vec<GeneratorFigures>,
+    /// The plan's SOC over time: `(ms since the solve began, SOC)`, the search's plan
+    /// first, then a point at most every [`TRACE_EVERY_MS`] while the SOC falls, and the
+    /// last. The times depend on the clock (and so on the machine's load).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<(u64, u64)>,
 }
+
+/// The spacing of the points of [`ImproveFigures::trace`], milliseconds.
+pub const TRACE_EVERY_MS: u64 = 100;
 
 /// One neighbourhood generator's groups in an improvement ([`ImproveFigures::generators`]).
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

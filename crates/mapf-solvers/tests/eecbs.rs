@@ -1,4 +1,4 @@
-//! EECBS's high level (docs/design.md section 2.8) against the exact solver, in each of
+//! EECBS's high level (docs/design.md section 2.9) against the exact solver, in each of
 //! its three forms: serial `eecbs`, `dp-eecbs` (the portfolio) on 2 and 3 threads and
 //! `pb-eecbs` on 2 threads (its parallel phase on every node), for w in {1, 1.1, 1.5,
 //! 2}. On random tiny maps every plan is valid with `LB <= OPT`, `SOC <= w * LB` and
