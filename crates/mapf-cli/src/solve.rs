@@ -417,7 +417,7 @@ mod tests {
         ] {
             assert!(help.contains(&format!("[default: {default}]")), "no [default: {default}] in {help}");
         }
-        let greed = format!("[default: {} with pb-ecbs, else 0]", pb_ecbs::DEFAULT_GREED);
+        let greed = format!("[default: {} with pb-ecbs and pb-eecbs, else 0]", pb_ecbs::DEFAULT_GREED);
         assert!(help.contains(&greed), "no {greed} in {help}");
     }
 

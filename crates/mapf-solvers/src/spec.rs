@@ -118,7 +118,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_cap: Option<u64>,
 
-    /// Low-level order among equal conflicts: 0 by f, K by g + K/(K-1) h [default: 33 with pb-(e)ecbs, else 0]
+    /// Low-level order among equal conflicts: 0 by f, K by g + K/(K-1) h [default: 33 with pb-ecbs and pb-eecbs, else 0]
     #[arg(long, value_name = "K", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::greed)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_greed: Option<u32>,
