@@ -120,17 +120,16 @@ pub fn run(args: Args) -> Result<()> {
     let out = ChildReport {
         instance: instance.name.clone(),
         load_ms,
+        peak_rss_kb: read_peak_rss_kb(Path::new("/proc/self/status")),
+        // after the peak resident size is read; the improvement's figure when it has one
+        sum_dist: match report.stats.improve.as_ref().map(|i| i.sum_dist) {
+            _ if validation != Validation::Valid => None,
+            Some(d) if d > 0 => Some(d),
+            _ => lowlevel::sum_of_distances(&instance.grid, &instance.starts, &instance.goals),
+        },
         stats: report.stats,
         validation,
-        peak_rss_kb: read_peak_rss_kb(Path::new("/proc/self/status")),
-        sum_dist: None,
     };
-    let sum_dist = match out.stats.improve.as_ref().map(|i| i.sum_dist) {
-        _ if out.validation != Validation::Valid => None,
-        Some(d) if d > 0 => Some(d),
-        _ => lowlevel::sum_of_distances(&instance.grid, &instance.starts, &instance.goals),
-    };
-    let out = ChildReport { sum_dist, ..out };
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "{}", serde_json::to_string(&out)?)?;
     stdout.flush()?;

@@ -282,7 +282,8 @@ struct Trace {
 
 impl Trace {
     /// A point when [`TRACE_EVERY_MS`] have passed since the last one and the SOC has
-    /// fallen since, or at the `end` when it has fallen at all. The SOC also goes to the budget's [`mapf_core::Progress`].
+    /// fallen since, or at the `end` when it has fallen at all. The SOC also goes to the
+    /// budget's [`mapf_core::Progress`].
     fn note(&mut self, points: &mut Vec<(u64, u64)>, paths: &[Vec<Cell>], budget: &Budget, end: bool) {
         let ms = self.start.elapsed().as_millis() as u64;
         if !end && ms - self.last_ms < TRACE_EVERY_MS {

@@ -148,12 +148,17 @@ pub struct Record {
 }
 
 impl Record {
-    /// SOC / LB, for a solved run that reports both.
-    pub fn soc_over_lb(&self) -> Option<f64> {
-        match (self.status, self.soc, self.lb) {
-            (RunStatus::Solved, Some(soc), Some(lb)) if lb > 0 => Some(soc as f64 / lb as f64),
+    /// `soc / bound` for a solved run that knows both (and a positive bound).
+    fn solved_ratio(&self, soc: Option<u64>, bound: Option<u64>) -> Option<f64> {
+        match (self.status, soc, bound) {
+            (RunStatus::Solved, Some(soc), Some(b)) if b > 0 => Some(soc as f64 / b as f64),
             _ => None,
         }
+    }
+
+    /// SOC / LB, for a solved run that reports both.
+    pub fn soc_over_lb(&self) -> Option<f64> {
+        self.solved_ratio(self.soc, self.lb)
     }
 
     /// The run time a mean counts: the solver's for a solved run, the time limit for
@@ -164,10 +169,12 @@ impl Record {
 
     /// SOC / the sum of the start-goal distances, for a solved run.
     pub fn soc_over_dist(&self) -> Option<f64> {
-        match (self.status, self.soc, self.sum_dist) {
-            (RunStatus::Solved, Some(soc), Some(d)) if d > 0 => Some(soc as f64 / d as f64),
-            _ => None,
-        }
+        self.solved_ratio(self.soc, self.sum_dist)
+    }
+
+    /// [`Record::soc_at`] over the sum of the start-goal distances.
+    pub fn soc_over_dist_at(&self, at_s: f64) -> Option<f64> {
+        self.solved_ratio(self.soc_at(at_s), self.sum_dist)
     }
 
     /// The SOC of the best plan the run had `at_s` seconds into its solve: from its trace
@@ -187,10 +194,7 @@ impl Record {
     /// SOC / LB of the search's own plan, before the improvement after it (solved runs
     /// that were improved).
     pub fn soc_over_lb_before_improve(&self) -> Option<f64> {
-        match (self.status, self.soc_before_improve, self.lb) {
-            (RunStatus::Solved, Some(soc), Some(lb)) if lb > 0 => Some(soc as f64 / lb as f64),
-            _ => None,
-        }
+        self.solved_ratio(self.soc_before_improve, self.lb)
     }
 
     /// The search's run time: `runtime_s` without the improvement after it.

@@ -588,8 +588,7 @@ fn runs_of<'r>(agg: &'r Aggregate, family: &str, agents: usize, solver: &str) ->
 /// How many of `runs` had a plan `at_s` seconds into their solve, and their mean SOC /
 /// sum of distances then.
 fn soc_over_dist_at(runs: &[&Record], at_s: f64) -> (usize, Option<f64>) {
-    let values: Vec<f64> =
-        runs.iter().filter_map(|r| Some(r.soc_at(at_s)? as f64 / r.sum_dist.filter(|&d| d > 0)? as f64)).collect();
+    let values: Vec<f64> = runs.iter().filter_map(|r| r.soc_over_dist_at(at_s)).collect();
     (values.len(), mean(values))
 }
 
