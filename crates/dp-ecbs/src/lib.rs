@@ -96,13 +96,17 @@ struct RootFigures {
 }
 
 /// Runs `work(i, expander i)` on a scoped thread per expander (so none outlives the
-/// call) and returns what each returned, in thread order; or, if the system will not
-/// start them all, the error, with no thread having begun its work (they wait at a gate
-/// until every one is started).
+/// call) and returns what each returned, in thread order; or, if the process has not
+/// the address space for them all ([`mapf_core::resident::room_for_threads`]) or the
+/// system will not start them all, the error, with no thread having begun its work
+/// (they wait at a gate until every one is started).
 fn on_threads<T: Send>(
     expanders: &mut [Expander],
     work: impl Fn(usize, &mut Expander) -> T + Sync,
 ) -> std::io::Result<Vec<T>> {
+    if expanders.len() > 1 && !mapf_core::resident::room_for_threads(expanders.len()) {
+        return Err(std::io::Error::from(std::io::ErrorKind::OutOfMemory));
+    }
     let work = &work;
     let gate = Gate::default();
     let gate = &gate;

@@ -138,6 +138,7 @@ pub const REACTION: f64 = 0.05;
 pub fn improve(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits: &Limits) -> ImproveFigures {
     let threads = how.threads.max(1);
     if threads > 1
+        && mapf_core::resident::room_for_threads(threads)
         && let Ok(pool) =
             rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("improve-{i}")).build()
     {

@@ -116,6 +116,26 @@ impl ResidentWatch {
     }
 }
 
+/// Address space a started thread takes beside its stack: guard pages and the signal
+/// stack the standard library maps for it as it starts.
+const THREAD_EXTRA_BYTES: usize = 256 << 10;
+
+/// Address space kept free beyond the threads' own, for what they allocate first.
+const THREAD_HEADROOM_BYTES: usize = 32 << 20;
+
+/// Whether the process has the address space to start `threads` threads with the
+/// standard library's stack size (2 MiB, or `RUST_MIN_STACK`), found by reserving it
+/// and handing it back at once (the pages are never touched). A start the system
+/// refuses is an error the caller can report; but a thread whose stack fits and whose
+/// signal stack then does not ends the process as it starts, before any code of ours
+/// runs. Asking first turns that case into a refusal too.
+pub fn room_for_threads(threads: usize) -> bool {
+    let stack = std::env::var("RUST_MIN_STACK").ok().and_then(|s| s.trim().parse().ok()).unwrap_or(2 << 20);
+    let bytes = threads.saturating_mul(stack + THREAD_EXTRA_BYTES).saturating_add(THREAD_HEADROOM_BYTES);
+    let mut probe: Vec<u8> = Vec::new();
+    probe.try_reserve_exact(bytes).is_ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,5 +158,12 @@ mod tests {
         let one_gib = ResidentWatch::new(None);
         one_gib.last.store(1 << 30, Ordering::Relaxed);
         assert_eq!(one_gib.exit_reserve(), Duration::from_nanos(EXIT_NS_PER_GIB));
+    }
+
+    #[test]
+    fn there_is_room_for_a_few_threads_and_not_for_an_address_space_of_threads() {
+        assert!(room_for_threads(4));
+        // more threads' stacks than there are addresses
+        assert!(!room_for_threads(usize::MAX / 4096));
     }
 }

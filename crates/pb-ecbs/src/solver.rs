@@ -161,9 +161,12 @@ impl Solver for PbEcbs {
         let (c, threads) = (&self.config, self.config.resolved_threads());
         let shell = Shell { name: self.name(), config: &c.ecbs, threads, handoff: &mut self.handoff };
         shell.solve(instance, budget, |tables, stats| {
-            match rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("pb-ecbs-{i}")).build() {
-                Err(_) => Outcome::ResourceLimit(Limit::Threads { asked: threads }),
-                Ok(pool) => pool.install(|| run(c, tables, budget, stats, threads)),
+            let pool = mapf_core::resident::room_for_threads(threads).then(|| {
+                rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("pb-ecbs-{i}")).build()
+            });
+            match pool {
+                Some(Ok(pool)) => pool.install(|| run(c, tables, budget, stats, threads)),
+                _ => Outcome::ResourceLimit(Limit::Threads { asked: threads }),
             }
         })
     }
