@@ -12,7 +12,7 @@ mod portfolio;
 mod worker;
 
 use ecbs_serial::shell::{self, Shell};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, HighLevel};
 use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 
@@ -43,11 +43,22 @@ pub enum Distribution {
     /// (Not one of the paper's rules; it runs as a solver of its own, `portfolio`.)
     #[default]
     Portfolio,
+    /// The portfolio with both high levels: the odd threads run the other one (ECBS's
+    /// FOCAL where the configuration says EECBS's, and the reverse). Thread 1 splits as
+    /// thread 0 does, so on two threads this races serial ECBS against serial EECBS on
+    /// the same root; threads from 2 on split in seeded orders, as the portfolio's
+    /// helpers do. Each thread's tree certifies its own solutions, as in the portfolio.
+    Mixed,
 }
 
 impl Distribution {
-    pub const ALL: [Distribution; 4] =
-        [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Portfolio];
+    pub const ALL: [Distribution; 5] = [
+        Distribution::Random,
+        Distribution::Deterministic,
+        Distribution::Leader,
+        Distribution::Portfolio,
+        Distribution::Mixed,
+    ];
 
     /// The name in experiment files, records and on command lines (as serde writes it).
     pub fn name(self) -> &'static str {
@@ -56,6 +67,22 @@ impl Distribution {
             Distribution::Deterministic => "deterministic",
             Distribution::Leader => "leader",
             Distribution::Portfolio => "portfolio",
+            Distribution::Mixed => "mixed",
+        }
+    }
+
+    /// Whether the rule runs as the portfolio solver (a tree per thread), not on the
+    /// shared workers' queues.
+    pub fn is_portfolio(self) -> bool {
+        matches!(self, Distribution::Portfolio | Distribution::Mixed)
+    }
+
+    /// The high level thread `me` runs under this rule, given the configuration's.
+    pub fn high_level(self, me: usize, configured: HighLevel) -> HighLevel {
+        match (self, configured) {
+            (Distribution::Mixed, HighLevel::Focal) if me % 2 == 1 => HighLevel::Ees,
+            (Distribution::Mixed, HighLevel::Ees) if me % 2 == 1 => HighLevel::Focal,
+            _ => configured,
         }
     }
 
@@ -83,6 +110,9 @@ impl Distribution {
             (Distribution::Portfolio, _) if me > 0 => {
                 ConflictChoice::Seeded { seed: me as u64, first: PORTFOLIO_FIRST }
             }
+            // thread 1 is the other high level on thread 0's order
+            (Distribution::Mixed, _) if me > 1 => Distribution::Portfolio.choice(me, configured),
+            (Distribution::Mixed, _) => configured,
             _ => configured,
         }
     }
@@ -216,7 +246,7 @@ impl Solver for DpEcbs {
     /// `dp-ecbs`, or `dp-eecbs` when the portfolio runs EECBS's high level.
     fn name(&self) -> String {
         match self.config.distribution {
-            Distribution::Portfolio => self.config.ecbs.high_level.solver_name("dp-ecbs"),
+            Distribution::Portfolio | Distribution::Mixed => self.config.ecbs.high_level.solver_name("dp-ecbs"),
             _ => "dp-ecbs".into(),
         }
     }
@@ -232,7 +262,7 @@ impl Solver for DpEcbs {
         shell.solve(instance, budget, |tables, stats| {
             let problem = tables.build(stats);
             match cfg.distribution {
-                Distribution::Portfolio => portfolio::search(&problem, &cfg.ecbs, threads, budget, stats),
+                rule if rule.is_portfolio() => portfolio::search(&problem, &cfg.ecbs, rule, threads, budget, stats),
                 rule => worker::search(&problem, cfg, rule, budget, stats),
             }
         })
@@ -278,5 +308,25 @@ mod tests {
             assert!(!seeds.contains(&seed), "helper {me} repeats seed {seed}");
             seeds.push(seed);
         }
+    }
+
+    #[test]
+    fn the_mixed_portfolio_alternates_the_high_levels_and_pairs_the_first_two_threads() {
+        let m = Distribution::Mixed;
+        for (configured, other) in [(HighLevel::Focal, HighLevel::Ees), (HighLevel::Ees, HighLevel::Focal)] {
+            let levels: Vec<_> = (0..5).map(|me| m.high_level(me, configured)).collect();
+            assert_eq!(levels, [configured, other, configured, other, configured]);
+            for rule in [Distribution::Portfolio, Distribution::Random, Distribution::Leader] {
+                assert!((0..5).all(|me| rule.high_level(me, configured) == configured), "{rule:?}");
+            }
+        }
+        let configured = ConflictChoice::Earliest;
+        assert_eq!(m.choice(0, configured), configured);
+        assert_eq!(m.choice(1, configured), configured, "thread 1 is thread 0's search with the other high level");
+        for me in 2..6 {
+            assert_eq!(m.choice(me, configured), Distribution::Portfolio.choice(me, configured));
+        }
+        assert!(m.is_portfolio() && Distribution::Portfolio.is_portfolio());
+        assert!(!Distribution::Leader.is_portfolio());
     }
 }

@@ -3,7 +3,9 @@
 //! (`ecbs_serial::ecbs::run_with`, with the configuration's high level: DP-EECBS is
 //! this with `HighLevel::Ees`) on a tree of its own, grown from a copy of thread 0's
 //! root. Thread 0 splits in the configured conflict order (serial ECBS's: the
-//! earliest), thread `i > 0` in an order seeded with `i`. Each tree's own lower bound
+//! earliest), thread `i > 0` in an order seeded with `i`. Under the mixed rule
+//! ([`Distribution::Mixed`](crate::Distribution)) the odd threads run the other high
+//! level and thread 1 splits in thread 0's order. Each tree's own lower bound
 //! certifies its solutions, since its frontier covers every solution, so the first
 //! thread to end its loop (a solution within its bound, its tree exhausted, or a limit)
 //! decides the run, and the others give up at their next budget check. The expansion
@@ -149,6 +151,7 @@ impl BeforeExpand for Entrant<'_> {
 pub fn search(
     problem: &Arc<Problem>,
     config: &EcbsConfig,
+    rule: Distribution,
     threads: usize,
     budget: &Budget,
     stats: &mut Stats,
@@ -157,7 +160,7 @@ pub fn search(
     let mut expanders: Vec<Expander> = (0..threads)
         .map(|i| {
             let mut ex = shell::expander(problem.clone(), config);
-            ex.choice = Distribution::Portfolio.choice(i, config.choice);
+            ex.choice = rule.choice(i, config.choice);
             ex
         })
         .collect();
@@ -172,7 +175,7 @@ pub fn search(
             figures: ThreadStats::default(),
         };
         let mut own = Stats::default();
-        let outcome = run_with(ex, config.high_level, budget, &mut own, &mut entrant);
+        let outcome = run_with(ex, rule.high_level(me, config.high_level), budget, &mut own, &mut entrant);
         let root = own.phase_ms.root.filter(|_| me == 0).map(|ms| RootFigures { ms, conflicts: own.root_conflicts });
         if !entrant.gave_up {
             race.finish(outcome, own);

@@ -28,7 +28,7 @@ pub fn search(
     budget: &Budget,
     stats: &mut Stats,
 ) -> Outcome {
-    debug_assert_ne!(rule, Distribution::Portfolio, "the portfolio rule runs as its own solver");
+    debug_assert!(!rule.is_portfolio(), "the portfolio rules run as their own solver");
     let threads = config.threads.max(1);
     let shared = Shared::new(threads);
     let mut expanders: Vec<Expander> = (0..threads).map(|_| shell::expander(problem.clone(), &config.ecbs)).collect();

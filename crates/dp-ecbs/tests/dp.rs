@@ -69,7 +69,7 @@ fn parallel_runs_solve_and_stay_in_bound() {
                 let sent: u64 = r.stats.per_thread.iter().map(|t| t.sent).sum();
                 let received: u64 = r.stats.per_thread.iter().map(|t| t.received).sum();
                 assert!(received <= sent, "received {received} > sent {sent}");
-                if d == Distribution::Portfolio {
+                if d.is_portfolio() {
                     // one root copy to each helper, and nothing else crosses
                     assert_eq!(r.stats.per_thread[0].sent, threads as u64 - 1, "{}", inst.name);
                     assert_eq!(sent, threads as u64 - 1, "{}", inst.name);
@@ -94,7 +94,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
 
     #[test]
-    fn within_w_of_optimal_at_every_thread_count(inst in tiny_generated(), wi in 0usize..3, rule in 0usize..4) {
+    fn within_w_of_optimal_at_every_thread_count(inst in tiny_generated(), wi in 0usize..3, rule in 0usize..Distribution::ALL.len()) {
         let w = [1.0, 1.5, 2.0][wi];
         let exact = ExactSolver::new().solve(&inst, &Budget::unlimited());
         for threads in [1, 2, 3, 8] {
@@ -132,12 +132,7 @@ fn stress_many_short_eight_thread_runs() {
         let agents = 4 + (seed % 23) as usize;
         let Some(inst) = generated(side, side, 0.2, agents, seed) else { continue };
         let cap = 1 + seed % 200;
-        let d = match seed % 4 {
-            0 => Distribution::Random,
-            1 => Distribution::Deterministic,
-            2 => Distribution::Leader,
-            _ => Distribution::Portfolio,
-        };
+        let d = Distribution::ALL[seed as usize % Distribution::ALL.len()];
         let r = dp(8, d, seed, 1.0 + (seed % 5) as f64 * 0.25).solve(&inst, &Budget::unlimited().with_expansions(cap));
         check_report(&inst, &r, 1.0 + (seed % 5) as f64 * 0.25);
         assert!(r.stats.hl_expanded <= cap + 8, "{}: {} expansions over cap {cap}", inst.name, r.stats.hl_expanded);

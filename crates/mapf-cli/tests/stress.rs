@@ -110,12 +110,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
     let dp = DpConfig {
         ecbs: random_ecbs_config(rng),
         threads: 1 + below(rng, 8) as usize,
-        distribution: match below(rng, 4) {
-            0 => Distribution::Random,
-            1 => Distribution::Deterministic,
-            2 => Distribution::Leader,
-            _ => Distribution::Portfolio,
-        },
+        distribution: Distribution::ALL[below(rng, Distribution::ALL.len() as u64) as usize],
         seed: rng.next_u64(),
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];

@@ -138,7 +138,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
 
-    /// dp-ecbs: how the threads share the search (dp-eecbs: portfolio only) [default: portfolio]
+    /// dp-ecbs: how the threads share the search; mixed: the portfolio with ECBS and EECBS on alternate threads (dp-eecbs: portfolio or mixed) [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distribution: Option<Distribution>,
@@ -256,8 +256,8 @@ pub const MAX_THREADS: usize = 256;
 const EVERY: &[Algo] = &Algo::ALL;
 const PARALLEL: &[Algo] = &[Algo::Auto, Algo::DpEcbs, Algo::PbEcbs, Algo::DpEecbs, Algo::PbEecbs];
 const DP: &[Algo] = &[Algo::DpEcbs, Algo::DpEecbs];
-/// The distribution rules other than the portfolio have queues of their own, which are
-/// ECBS's only.
+/// The distribution rules other than the portfolio's two have queues of their own,
+/// which are ECBS's only.
 const DP_WORKERS: &[Algo] = &[Algo::DpEcbs];
 const PB: &[Algo] = &[Algo::PbEcbs, Algo::PbEecbs];
 
@@ -283,7 +283,7 @@ impl SolverSpec {
             (opt("rectangle-reasoning", self.rectangle_reasoning.map(parse::on_off_name)), EVERY),
             (
                 opt("distribution", self.distribution.map(Distribution::name)),
-                if self.distribution.is_none_or(|d| d == Distribution::Portfolio) { DP } else { DP_WORKERS },
+                if self.distribution.is_none_or(Distribution::is_portfolio) { DP } else { DP_WORKERS },
             ),
             (opt("alpha", self.alpha), PB),
             (opt("min-yield", self.min_yield), PB),
@@ -526,11 +526,16 @@ mod tests {
         assert_eq!(all.build().unwrap().name(), "pb-ecbs");
         let dp = parse("--algo dp-ecbs --threads 3 --distribution random --seed 5").unwrap();
         assert_eq!(dp.build().unwrap().name(), "dp-ecbs");
-        // the EECBS forms take their ECBS forms' knobs (DP-EECBS the portfolio only)
+        // the EECBS forms take their ECBS forms' knobs (DP-EECBS the portfolio's two rules only)
         let pb = "--threads 2 --alpha 4 --root-batch 1 --root-cap 0 --min-yield 0 --root-order index";
         assert_eq!(parse(&format!("--algo pb-eecbs {pb}")).unwrap().build().unwrap().name(), "pb-eecbs");
         let dp = parse("--algo dp-eecbs --threads 3 --distribution portfolio --seed 5").unwrap();
         assert_eq!(dp.build().unwrap().name(), "dp-eecbs");
+        // and the mixed portfolio, named by thread 0's high level
+        for algo in ["dp-ecbs", "dp-eecbs"] {
+            let mixed = parse(&format!("--algo {algo} --threads 2 --distribution mixed")).unwrap();
+            assert_eq!(mixed.build().unwrap().name(), algo);
+        }
         let e = parse("--algo dp-eecbs --distribution random").unwrap().check().unwrap_err().to_string();
         assert_eq!(e, "--distribution random: this option is for --algo dp-ecbs only (not dp-eecbs)");
         for algo in ["ecbs", "dp-ecbs", "pb-ecbs", "auto", "eecbs", "dp-eecbs", "pb-eecbs"] {

@@ -1,12 +1,13 @@
 //! EECBS's high level (docs/design.md section 2.9) against the exact solver, in each of
 //! its three forms: serial `eecbs`, `dp-eecbs` (the portfolio) on 2 and 3 threads and
-//! `pb-eecbs` on 2 threads (its parallel phase on every node), for w in {1, 1.1, 1.5,
-//! 2}. On random tiny maps every plan is valid with `LB <= OPT`, `SOC <= w * LB` and
+//! `pb-eecbs` on 2 threads (its parallel phase on every node), and in the mixed
+//! portfolio beside ECBS's high level, for w in {1, 1.1, 1.5, 2}. On random tiny maps every plan is valid with `LB <= OPT`, `SOC <= w * LB` and
 //! `SOC <= w * OPT`; no instance the exact solver solves ends `Infeasible`, and none it
 //! proves infeasible gets a plan. On larger grids (no exact solver) every plan is valid
 //! and within `w * LB`, and serial EECBS repeats exactly. Expansion caps only, never the
 //! clock.
 
+use dp_ecbs::Distribution;
 use mapf_core::{Budget, Instance, Outcome, SolveReport};
 use mapf_solvers::{Algo, SolverSpec};
 use proptest::test_runner::{TestCaseError, TestRunner};
@@ -38,6 +39,16 @@ fn solvers(w: f64) -> Vec<(String, SolverSpec)> {
         ("dp-eecbs t2".into(), spec(Algo::DpEecbs, Some(2))),
         ("dp-eecbs t3".into(), spec(Algo::DpEecbs, Some(3))),
         ("pb-eecbs t2".into(), spec(Algo::PbEecbs, Some(2))),
+        // ECBS and EECBS racing on one root: thread 1 runs EES, and in the second
+        // thread 1 runs ECBS's FOCAL and thread 2 EES in a seeded order
+        (
+            "dp-ecbs mixed t2".into(),
+            SolverSpec { distribution: Some(Distribution::Mixed), ..spec(Algo::DpEcbs, Some(2)) },
+        ),
+        (
+            "dp-eecbs mixed t3".into(),
+            SolverSpec { distribution: Some(Distribution::Mixed), ..spec(Algo::DpEecbs, Some(3)) },
+        ),
     ]
 }
 
