@@ -138,7 +138,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
 
-    /// dp-ecbs: how the threads share the search; mixed: the portfolio with ECBS and EECBS on alternate threads (dp-eecbs: portfolio or mixed) [default: portfolio]
+    /// how DP threads share the search (dp-eecbs: portfolio, mixed) [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distribution: Option<Distribution>,
