@@ -415,9 +415,11 @@ fn peak_rss_stays_under_the_cli_memory_limit_on_a_large_instance() {
     assert!(Path::new("/proc/self/status").exists(), "this test reads the peak RSS from /proc, which is missing");
     // 4000 agents: the distance tables alone are 296 MiB. Each limit stops the search
     // (exit 5) at a different stage: before the tables, in the root, in the search.
+    // The time limit is far beyond the minute a quiet machine needs to reach them, so
+    // a machine busy with other work reaches them too.
     for (algo, limit_mb) in [("ecbs", 250), ("ecbs", 450), ("dp-ecbs", 500), ("pb-ecbs", 500)] {
         let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_mapf"));
-        cmd.arg("solve").arg("-m").arg(&map).arg("-a").arg(&scen).args(["-k", "4000", "-t", "60", "--algo", algo]);
+        cmd.arg("solve").arg("-m").arg(&map).arg("-a").arg(&scen).args(["-k", "4000", "-t", "600", "--algo", algo]);
         if algo != "ecbs" {
             cmd.args(["--threads", "2"]);
         }
