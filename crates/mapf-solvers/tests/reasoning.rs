@@ -32,9 +32,12 @@ const WS: [f64; 3] = [1.0, 1.5, 2.0];
 /// The largest share of serial runs on solvable instances allowed to hit [`CAP`] (ECBS's
 /// splitting is exponential on a few 3-agent shuffles, more of them on these corridor
 /// maps: see ecbs-serial's properties), and of those that hit it with the reasoning on
-/// but not off.
-const MAX_CAPPED_SHARE: f64 = 0.05;
-const MAX_LOST_SHARE: f64 = 0.02;
+/// but not off. The cases are drawn afresh on every run, so the shares are samples: on
+/// the built maps about 4-6% of the runs hit the cap with the reasoning and without it,
+/// and 1-2% with it only. The limits sit about three standard deviations above those
+/// rates at 120 runs, far below what a reasoning that made searches explode would give.
+const MAX_CAPPED_SHARE: f64 = 0.10;
+const MAX_LOST_SHARE: f64 = 0.05;
 
 /// Maps of at most 25 free cells with corridors (chains of cells with two neighbours),
 /// dead-end pockets and narrow doors, where an agent's goal often lies on another's way.
