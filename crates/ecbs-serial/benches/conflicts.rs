@@ -50,6 +50,8 @@ fn paths(grid: &Grid, k: usize) -> (Vec<Vec<Cell>>, Vec<Cell>) {
                 w: 1.0,
                 budget: None,
                 effort_cap: None,
+                backstop: None,
+                backstop_penalty: 0,
                 greed: 0,
             };
             search.search(&q).expect("the largest component is connected").path

@@ -170,6 +170,8 @@ impl Scratch {
             w: p.w,
             budget: Some(budget),
             effort_cap,
+            backstop: None,
+            backstop_penalty: 0,
             greed: p.greed,
         };
         self.search.search(&q)

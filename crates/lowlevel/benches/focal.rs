@@ -40,6 +40,8 @@ fn query<'a>(s: &'a Setup, cons: &'a ConstraintSet, cat: &'a Cat, w: f64, cap: O
         w,
         budget: None,
         effort_cap: cap,
+        backstop: None,
+        backstop_penalty: 0,
         greed: 0,
     }
 }
@@ -72,6 +74,8 @@ fn setup() -> Setup {
                 w: 1.0,
                 budget: None,
                 effort_cap: None,
+                backstop: None,
+                backstop_penalty: 0,
                 greed: 0,
             };
             search.search(&q).expect("the largest component is connected").path

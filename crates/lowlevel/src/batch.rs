@@ -93,6 +93,8 @@ mod tests {
                 w: 2.0,
                 budget: None,
                 effort_cap: Some(512),
+                backstop: None,
+                backstop_penalty: 0,
                 greed: 0,
             };
             search.search(&q)

@@ -42,6 +42,17 @@ pub struct Query<'a> {
     /// makes the search expand every conflict-free state with `f <= w * f_min`
     /// (millions on a large map). The cost bound and `f_min` stay exact.
     pub effort_cap: Option<u64>,
+    /// Expansions without a goal after which the search takes A* order (`f`, then fewer
+    /// conflicts: a shortest path with ties broken by the CAT, in about a path length of
+    /// further expansions). `None`: `8 * effort_cap` (no cap: never). A search that
+    /// reaches A* order before its effort cap's dive does not dive.
+    pub backstop: Option<u64>,
+    /// The backstop's order. `0`: A* (`f`, then fewer conflicts). `p >= 1`: weighted A*
+    /// on the cost plus `p` per conflict (`g + 2h + p * conflicts`), over the nodes
+    /// with `f <= w * f_min` only: a path that goes round a conflict when that costs
+    /// less than about `p` steps, found in about a path length of expansions. Either
+    /// way the cost bound and `f_min` stay exact.
+    pub backstop_penalty: u32,
     /// How FOCAL orders nodes of equal conflicts. `0`: by `f`, then deeper first (plain
     /// ECBS). `k >= 1`: by `k * f - t = (k - 1) * g + k * h`, i.e. weighted A*
     /// `g + k / (k - 1) * h` (`k = 1`: by `h` alone), then deeper first. Any order inside
@@ -94,6 +105,8 @@ pub struct Counters {
     /// Searches that passed their effort cap without a goal and took [`DIVE_GREED`]'s
     /// order.
     pub dives: u64,
+    /// Searches that passed `8 * effort_cap` expansions without a goal and took A* order.
+    pub backstops: u64,
 }
 
 /// At most this many entries (4 bytes each) in the dense part of the visited table: all
@@ -138,8 +151,13 @@ fn focal_key(n: &Node, id: u32, greed: u32) -> u128 {
 }
 
 #[inline]
-fn astar_key(n: &Node, id: u32) -> u128 {
-    pack(n.f, n.conflicts, n.t, id)
+fn astar_key(n: &Node, id: u32, penalty: u32) -> u128 {
+    if penalty == 0 {
+        return pack(n.f, n.conflicts, n.t, id);
+    }
+    // f + h + penalty * conflicts = g + 2h + penalty * conflicts
+    let major = 2 * n.f as u64 - n.t as u64 + penalty as u64 * n.conflicts as u64;
+    pack(major.min(u32::MAX as u64) as u32, n.conflicts, n.t, id)
 }
 
 /// `(major, minor, node id)` of a packed entry.
@@ -180,6 +198,8 @@ pub struct FocalSearch {
     /// Open nodes in A* order, built when a search passes `8 * effort_cap` expansions.
     astar: BinaryHeap<Reverse<u128>>,
     astar_mode: bool,
+    /// [`Query::backstop_penalty`] of the current search.
+    penalty: u32,
     /// [`Query::greed`] of the current search.
     greed: u32,
     /// The current search's [`ConstraintSet::earliest_goal_time`]: a path is never
@@ -241,7 +261,9 @@ impl FocalSearch {
         self.buckets[b].push(id);
         // In A* mode FOCAL is never popped again: only the A* heap is fed.
         if self.astar_mode {
-            self.astar.push(Reverse(astar_key(&node, id)));
+            if self.penalty == 0 || node.f <= threshold {
+                self.astar.push(Reverse(astar_key(&node, id, self.penalty)));
+            }
         } else if node.f <= threshold {
             self.nodes[id as usize].in_focal = true;
             self.focal.push(Reverse(focal_key(&node, id, self.greed)));
@@ -267,12 +289,17 @@ impl FocalSearch {
         None
     }
 
-    /// Admits to FOCAL the open nodes with `old < f <= new` (thresholds).
-    fn admit(&mut self, old: u32, new: u32) {
+    /// The buckets of the nodes with `old < f <= new`.
+    fn buckets_between(&self, old: u32, new: u32) -> std::ops::Range<usize> {
         let from = (old.saturating_add(1).max(self.f_base) - self.f_base) as usize;
         let to = ((new.max(self.f_base) - self.f_base) as usize + 1).min(self.used);
+        from..to
+    }
+
+    /// Admits to FOCAL the open nodes with `old < f <= new` (thresholds).
+    fn admit(&mut self, old: u32, new: u32) {
         let greed = self.greed;
-        for b in from..to {
+        for b in self.buckets_between(old, new) {
             for &id in &self.buckets[b] {
                 let n = &mut self.nodes[id as usize];
                 if !n.closed && !n.in_focal {
@@ -296,10 +323,26 @@ impl FocalSearch {
     }
 
     /// Switches to A* order: every open node goes into the A* heap, and new nodes follow.
-    fn enter_astar_mode(&mut self) {
+    /// With a penalty only the nodes with `f <= threshold` enter (see [`Self::admit_astar`]).
+    fn enter_astar_mode(&mut self, threshold: u32) {
         self.astar_mode = true;
-        let open = self.nodes.iter().enumerate().filter(|(_, n)| !n.closed);
-        self.astar.extend(open.map(|(id, n)| Reverse(astar_key(n, id as u32))));
+        self.counters.backstops += 1;
+        let penalty = self.penalty;
+        let open = self.nodes.iter().enumerate().filter(|(_, n)| !n.closed && (penalty == 0 || n.f <= threshold));
+        self.astar.extend(open.map(|(id, n)| Reverse(astar_key(n, id as u32, penalty))));
+    }
+
+    /// In A* mode with a penalty: admits the open nodes with `old < f <= new`
+    /// (thresholds) to the A* heap.
+    fn admit_astar(&mut self, old: u32, new: u32) {
+        for b in self.buckets_between(old, new) {
+            for &id in &self.buckets[b] {
+                let n = &self.nodes[id as usize];
+                if !n.closed {
+                    self.astar.push(Reverse(astar_key(n, id, self.penalty)));
+                }
+            }
+        }
     }
 
     /// Runs the search.
@@ -320,6 +363,7 @@ impl FocalSearch {
         }
         self.reset(h0, q.grid.num_cells(), max_t);
         self.greed = q.greed;
+        self.penalty = q.backstop_penalty;
         self.earliest = earliest;
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
@@ -338,6 +382,7 @@ impl FocalSearch {
         let mut since_check = 0u32;
         let mut expanded_here = 0u64;
         let cap = q.effort_cap.unwrap_or(u64::MAX);
+        let backstop = q.backstop.unwrap_or(cap.saturating_mul(8));
         // Best goal node generated within the bound: (conflicts incl. later visits, id).
         let mut best: Option<(u32, u32)> = None;
         // Whether FOCAL has taken `DIVE_GREED`'s order (once past the cap without a goal).
@@ -352,8 +397,13 @@ impl FocalSearch {
             if new_threshold > threshold {
                 if !self.astar_mode {
                     self.admit(threshold, new_threshold);
+                } else if self.penalty > 0 {
+                    self.admit_astar(threshold, new_threshold);
                 }
                 threshold = new_threshold;
+            }
+            if !self.astar_mode && best.is_none() && expanded_here >= backstop {
+                self.enter_astar_mode(threshold);
             }
             if !dived && best.is_none() && expanded_here >= cap && !self.astar_mode {
                 dived = true;
@@ -361,9 +411,6 @@ impl FocalSearch {
                 if !(1..=DIVE_GREED).contains(&self.greed) {
                     self.regreed(DIVE_GREED);
                 }
-            }
-            if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
-                self.enter_astar_mode();
             }
             // Far past the effort cap with no goal found yet: A* order (f, then fewer
             // conflicts, then deeper first) reaches the goal in about a path length of
@@ -398,8 +445,10 @@ impl FocalSearch {
             self.nodes[id as usize].closed = true;
             self.counters.expanded += 1;
             expanded_here += 1;
+            // a penalized backstop runs until it pops a goal (its order weighs conflicts)
             if let Some((c, best_id)) = best
                 && expanded_here >= cap
+                && !(self.astar_mode && self.penalty > 0)
             {
                 return Ok(self.finish_with(best_id, c, f_min));
             }
@@ -451,7 +500,9 @@ impl FocalSearch {
                     o.conflicts = conflicts;
                     o.parent = id;
                     if self.astar_mode {
-                        self.astar.push(Reverse(astar_key(o, old)));
+                        if self.penalty == 0 || o.f <= threshold {
+                            self.astar.push(Reverse(astar_key(o, old, self.penalty)));
+                        }
                     } else if o.in_focal {
                         self.focal.push(Reverse(focal_key(o, old, self.greed)));
                     }
@@ -586,6 +637,8 @@ mod tests {
             w,
             budget: None,
             effort_cap: None,
+            backstop: None,
+            backstop_penalty: 0,
             greed: 0,
         }
     }
@@ -777,6 +830,19 @@ mod tests {
         }
     }
 
+    /// An open 40x40 grid, the goal 39 cells to the right of the start, and half way
+    /// three agents resting in a column on the only shortest way.
+    fn resting_column() -> (Fixture, Cat) {
+        let side = 40;
+        let pic = vec![".".repeat(side); side].join("\n");
+        let fx = fixture(&pic, (0, 0), (39, 0));
+        let mut cat = Cat::new(fx.grid.num_cells());
+        for y in 0..3 {
+            cat.add_path(&vec![fx.grid.cell_at(20, y).unwrap(); 100]);
+        }
+        (fx, cat)
+    }
+
     #[test]
     fn a_search_past_its_cap_without_a_goal_dives() {
         // An open 40x40 grid, the goal 39 cells to the right, and half way three agents
@@ -785,13 +851,7 @@ mod tests {
         // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h); a cap
         // past that search's expansions finds the way before it. Either way the path keeps the bound and the lower
         // bound is exact.
-        let side = 40;
-        let pic = vec![".".repeat(side); side].join("\n");
-        let fx = fixture(&pic, (0, 0), (39, 0));
-        let mut cat = Cat::new(fx.grid.num_cells());
-        for y in 0..3 {
-            cat.add_path(&vec![fx.grid.cell_at(20, y).unwrap(); 100]);
-        }
+        let (fx, cat) = resting_column();
         let cs = ConstraintSet::new(fx.goal, []);
         let mut wide = FocalSearch::new();
         let r = wide.search(&query(&fx, &cs, &cat, 2.0)).unwrap();
@@ -803,6 +863,68 @@ mod tests {
             assert_eq!(capped.counters.dives, dives, "cap {cap}");
             assert!(r.cost <= threshold32(2.0, r.lb) && r.lb == 39, "cap {cap}: {r:?}");
             assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+        }
+    }
+
+    #[test]
+    fn a_penalized_backstop_goes_round_a_conflict_that_a_star_takes() {
+        // `resting_column`: three agents rest in a column on the only shortest way. From the first expansion (backstop 0) plain
+        // A* takes a shortest path through them; weighing a conflict as 16 steps, the
+        // backstop goes round (cost 45 <= 2 * 39). Both keep the bound and the exact lb.
+        let (fx, cat) = resting_column();
+        let cs = ConstraintSet::new(fx.goal, []);
+        for (penalty, conflict_free) in [(0, false), (16, true)] {
+            let mut s = FocalSearch::new();
+            let q = Query {
+                effort_cap: Some(1 << 20),
+                backstop: Some(0),
+                backstop_penalty: penalty,
+                ..query(&fx, &cs, &cat, 2.0)
+            };
+            let r = s.search(&q).unwrap();
+            assert_eq!((s.counters.backstops, s.counters.dives), (1, 0), "penalty {penalty}");
+            assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+            assert!(r.path.windows(2).all(|m| m[0] == m[1] || fx.grid.adjacent(m[0], m[1])));
+            assert_eq!(r.lb, 39, "penalty {penalty}");
+            assert!(r.cost <= threshold32(2.0, r.lb), "penalty {penalty}: {r:?}");
+            assert_eq!(r.conflicts == 0, conflict_free, "penalty {penalty}: {r:?}");
+            if !conflict_free {
+                assert_eq!(r.cost, 39, "A* order: a shortest path");
+            }
+        }
+    }
+
+    #[test]
+    fn a_penalized_backstop_keeps_the_bound_where_every_way_has_a_conflict() {
+        // The flood: no way avoids the late visit to the goal. Penalized backstops after
+        // few expansions, under a constraint too: valid paths, within the bound, with a
+        // lower bound at most the optimum.
+        let (fx, cat) = flood(30);
+        let wait = Constraint::Vertex { cell: fx.grid.cell_at(1, 0).unwrap(), t: 1 };
+        for cons in [vec![], vec![wait]] {
+            let cs = ConstraintSet::new(fx.goal, cons.iter().copied());
+            let optimal = FocalSearch::new().search(&query(&fx, &cs, &Cat::new(fx.grid.num_cells()), 1.0)).unwrap();
+            for (backstop, penalty) in [(0, 1), (5, 8), (50, 64)] {
+                let mut s = FocalSearch::new();
+                let q = Query {
+                    effort_cap: Some(100),
+                    backstop: Some(backstop),
+                    backstop_penalty: penalty,
+                    greed: 33,
+                    ..query(&fx, &cs, &cat, 2.0)
+                };
+                let r = s.search(&q).unwrap();
+                assert_eq!(s.counters.backstops, 1);
+                assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+                assert_eq!(r.cost as usize, r.path.len() - 1);
+                assert!(r.lb <= optimal.cost && r.cost <= threshold32(2.0, r.lb), "{backstop}, {penalty}: {r:?}");
+                for (t, step) in r.path.windows(2).enumerate() {
+                    let t = t as u32 + 1;
+                    assert!(fx.grid.adjacent(step[0], step[1]) || step[0] == step[1]);
+                    assert!(!cs.vertex_blocked(step[1], t) && !cs.edge_blocked(step[0], step[1], t));
+                }
+                assert!(r.conflicts >= 1, "the goal's late visit cannot be avoided");
+            }
         }
     }
 

@@ -389,6 +389,7 @@ mod tests {
             "--root-cap",
             "--min-yield",
             "--root-order",
+            "--root-penalty",
             "--ll-cap",
             "--ll-greed",
             "--improve-threads",
@@ -412,6 +413,7 @@ mod tests {
             pb_ecbs::DEFAULT_ROOT_EFFORT_CAP.unwrap_or(0).to_string(),
             pb_ecbs::DEFAULT_MIN_YIELD.to_string(),
             pb_ecbs::DEFAULT_ROOT_ORDER.name().to_string(),
+            pb_ecbs::DEFAULT_ROOT_PENALTY.to_string(),
             ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP.to_string(),
             dp_ecbs::Distribution::default().name().to_string(),
         ] {

@@ -115,6 +115,10 @@ pub struct PbFigures {
     /// Low-level searches and expansions of the root (built in parallel batches).
     pub root_searches: u64,
     pub root_ll_expanded: u64,
+    /// Root searches planned after the root turned dense (`PbConfig::root_penalty`):
+    /// with the penalized backstop.
+    #[serde(default)]
+    pub root_penalized: u64,
     /// Low-level expansions of the phase's searches (the parallel part).
     pub bypass_ll_expanded: u64,
     /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier

@@ -74,6 +74,11 @@ pub fn count_or_zero(s: &str) -> Result<u64, String> {
     }
 }
 
+/// `--root-penalty`: a whole number from 0 to [`MAX_GREED`] (the same range as greed).
+pub fn penalty(s: &str) -> Result<u32, String> {
+    greed(s)
+}
+
 /// `--ll-greed`: a whole number from 0 to [`MAX_GREED`].
 pub fn greed(s: &str) -> Result<u32, String> {
     match s.trim().parse::<u32>() {

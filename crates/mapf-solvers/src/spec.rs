@@ -170,6 +170,12 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_order: Option<RootOrder>,
 
+    /// pb-ecbs, pb-eecbs: once the root is dense, its searches' backstop weighs a conflict as P steps (0: never) [default: 8]
+    #[arg(long, value_name = "P", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::penalty)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_penalty: Option<u32>,
+
     /// Threads of --improve [default: --threads]
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -231,6 +237,7 @@ impl Default for SolverSpec {
             root_batch: None,
             root_cap: None,
             root_order: None,
+            root_penalty: None,
             improve_threads: None,
             improve_rule: None,
             improve_group: None,
@@ -290,6 +297,7 @@ impl SolverSpec {
             (opt("root-batch", self.root_batch), PB),
             (opt("root-cap", self.root_cap), PB),
             (opt("root-order", self.root_order.map(RootOrder::name)), PB),
+            (opt("root-penalty", self.root_penalty), PB),
         ]
         .into_iter()
         .filter_map(|(flag, algos)| flag.map(|f| (f, algos)))
@@ -328,6 +336,9 @@ impl SolverSpec {
         }
         if self.ll_greed.is_some_and(|k| k > parse::MAX_GREED) {
             return bad("--ll-greed", &format!("must be at most {}", parse::MAX_GREED));
+        }
+        if self.root_penalty.is_some_and(|k| k > parse::MAX_GREED) {
+            return bad("--root-penalty", &format!("must be at most {}", parse::MAX_GREED));
         }
         let improve_knobs = [
             self.improve_threads.map(|n| format!("--improve-threads {n}")),
@@ -407,6 +418,7 @@ impl SolverSpec {
                 root_effort_cap: self.root_cap.map_or(pb_ecbs::DEFAULT_ROOT_EFFORT_CAP, |c| (c > 0).then_some(c)),
                 min_yield: self.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
                 root_order: self.root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER),
+                root_penalty: self.root_penalty.unwrap_or(pb_ecbs::DEFAULT_ROOT_PENALTY),
                 ..PbConfig::default()
             })),
         }

@@ -20,8 +20,21 @@ use lowlevel::{
 };
 use mapf_core::{Budget, Cell, PbFigures, Stop};
 use rayon::prelude::*;
+use std::collections::VecDeque;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Root batches over which backstops are counted (see `build_root`).
+pub const DENSE_WINDOW: usize = 8;
+
+/// Searches of the last [`DENSE_WINDOW`] root batches that reached the A* backstop
+/// without a goal from which the root takes the penalized backstop.
+pub const DENSE_BACKSTOPS: u64 = 16;
+
+/// Expansions without a goal after which a root search takes the penalized backstop once
+/// the root is dense (or `8 * cap` if that is fewer).
+pub const DENSE_BACKSTOP_AFTER: u64 = 2048;
 
 /// A candidate path and its conflicts with the agents not picked in its round.
 #[derive(Debug)]
@@ -37,6 +50,14 @@ struct Worker {
     cons: ConstraintSet,
 }
 
+/// How hard one search tries (see [`Query`]): the effort cap and the A* backstop.
+#[derive(Clone, Copy, Debug, Default)]
+struct Effort {
+    cap: Option<u64>,
+    backstop: Option<u64>,
+    penalty: u32,
+}
+
 /// Plans `agent` under `constraints` against `cat` on the calling thread's scratch.
 fn plan_on_worker(
     workers: &PerThread<Worker>,
@@ -44,7 +65,7 @@ fn plan_on_worker(
     agent: usize,
     constraints: &[Constraint],
     cat: &Cat,
-    effort_cap: Option<u64>,
+    effort: Effort,
     budget: &Budget,
 ) -> Result<Found, Failure> {
     let mut w = workers.mine();
@@ -59,7 +80,9 @@ fn plan_on_worker(
         cat,
         w: p.w,
         budget: Some(budget),
-        effort_cap,
+        effort_cap: effort.cap,
+        backstop: effort.backstop,
+        backstop_penalty: effort.penalty,
         greed: p.greed,
     };
     search.search(&q)
@@ -90,6 +113,9 @@ pub struct PhaseParams {
     pub min_yield: f64,
     /// The order in which the root plans the agents.
     pub root_order: RootOrder,
+    /// Penalty per conflict of the root's backstop once the root is dense (0: never
+    /// switch; see `build_root`).
+    pub root_penalty: u32,
 }
 
 /// The [`BeforeExpand`] step of PB-ECBS.
@@ -121,6 +147,7 @@ pub struct ParallelBypass {
     root_batch: usize,
     root_cap: Option<u64>,
     root_order: RootOrder,
+    root_penalty: u32,
     min_yield: f64,
     /// Whether every phase so far adopted at least `min_yield` of its candidates.
     paying: bool,
@@ -151,6 +178,7 @@ impl ParallelBypass {
             root_batch: params.root_batch.max(1),
             root_cap: params.root_cap,
             root_order: params.root_order,
+            root_penalty: params.root_penalty,
             // NaN counts as 0 (never skip).
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
@@ -169,15 +197,45 @@ impl ParallelBypass {
     /// other; the bypass rounds resolve what that leaves. The batches do not depend on
     /// the thread count, so neither does the root. The root's effort cap changes only
     /// which valid path a search returns, never a bound.
+    ///
+    /// Once [`DENSE_BACKSTOPS`] of the searches of the last [`DENSE_WINDOW`] batches have
+    /// reached the A* backstop without a goal, the table is dense (no conflict-free way
+    /// exists for many agents, and a search finds that out only by expanding every
+    /// conflict-free state within the bound): with a `root_penalty`, every later search
+    /// takes the penalized backstop ([`lowlevel::Query::backstop_penalty`]) after
+    /// [`DENSE_BACKSTOP_AFTER`] expansions without a goal (`8 * cap` if fewer). Both orders keep the bound
+    /// and the exact `lb`; the switch depends on the batches' results only.
     fn build_root(&mut self, ex: &mut Expander, budget: &Budget) -> Result<HlNode, Failure> {
         let p = self.problem.clone();
         let n = p.agents();
         let cap = self.root_cap.or(ex.effort_cap);
+        let sparse = Effort { cap, ..Effort::default() };
+        // never later than the plain backstop (`8 * cap`)
+        let after = DENSE_BACKSTOP_AFTER.min(cap.map_or(u64::MAX, |c| c.saturating_mul(8)));
+        let dense_effort = Effort { cap, backstop: Some(after), penalty: self.root_penalty };
+        let dense = AtomicBool::new(false);
         let workers = &self.workers;
-        let plan = |a: usize, cat: &Cat| plan_on_worker(workers, &p, a, &[], cat, cap, budget);
+        let backstops = || workers.each().map(|w| w.search.counters.backstops).sum::<u64>();
+        let backstops_before = backstops();
+        // backstops so far after each of the last `DENSE_WINDOW` batches, and before them
+        let mut recent: VecDeque<u64> = VecDeque::from([0]);
+        let mut dense_from = None;
+        let plan = |a: usize, cat: &Cat| {
+            let effort = if dense.load(Ordering::Relaxed) { dense_effort } else { sparse };
+            plan_on_worker(workers, &p, a, &[], cat, effort, budget)
+        };
         // the memory budget also holds while the root is built (its table grows)
         let check = |cat: &Cat, done: &[Found]| {
             budget.progress(|q| q.root(done.len(), n));
+            recent.push_back(backstops() - backstops_before);
+            if recent.len() > DENSE_WINDOW + 1 {
+                recent.pop_front();
+            }
+            let in_window = recent.back().copied().unwrap_or(0) - recent.front().copied().unwrap_or(0);
+            if self.root_penalty > 0 && dense_from.is_none() && in_window >= DENSE_BACKSTOPS {
+                dense.store(true, Ordering::Relaxed);
+                dense_from = Some(done.len());
+            }
             let held = || {
                 let paths: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
                 p.fixed_bytes() + (paths + cat.bytes()) as u64 + workers_bytes(workers)
@@ -198,6 +256,7 @@ impl ParallelBypass {
         let (longest, moves) = reachable.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
         table.reserve(longest, moves);
         let found = plan_in_batches(&order, &mut table, self.root_batch, plan, check)?;
+        self.counters.root_penalized = dense_from.map_or(0, |d| (n - d) as u64);
         let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
         let paths: Vec<SharedPath> = found.into_iter().map(|f| f.path.into()).collect();
         // The root's table becomes the rounds' frozen CAT: their first sync then costs
@@ -253,13 +312,14 @@ impl ParallelBypass {
             self.view[a as usize] = self.empty.clone();
         }
         let cat = self.cat.sync(&self.view, None, same);
+        let effort = Effort { cap: effort_cap, ..Effort::default() };
         let (p, workers, slot) = (&*self.problem, &self.workers, &self.slot);
         picks
             .par_iter()
             .zip(lists)
             .with_max_len(1)
             .map(|(&agent, list)| {
-                let found = plan_on_worker(workers, p, agent as usize, &list, cat, effort_cap, budget)?;
+                let found = plan_on_worker(workers, p, agent as usize, &list, cat, effort, budget)?;
                 // The CAT holds exactly the unpicked agents, so this finds every conflict
                 // with them (and perhaps some with picked agents' old paths: dropped).
                 let outside = conflicts_of(agent, &found.path, &node.paths, cat)

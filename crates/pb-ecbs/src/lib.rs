@@ -38,7 +38,8 @@
 //! node's `lbs` and `lb` stay as they are: bypass paths satisfy the node's constraints,
 //! so its lower bounds remain valid. The root is planned in parallel batches
 //! (`root_batch`), shortest agents first (`root_order`), with `root_effort_cap` (by
-//! default the low-level cap).
+//! default the low-level cap); once its table is dense, its searches take a penalized
+//! backstop (`root_penalty`).
 //!
 //! Every choice is independent of the thread count and of timing, so a run with any
 //! number of threads returns the same solution; `threads = 1` runs the same code on one
@@ -51,5 +52,5 @@ pub mod solver;
 
 pub use solver::{
     DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP,
-    DEFAULT_ROOT_ORDER, PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
+    DEFAULT_ROOT_ORDER, DEFAULT_ROOT_PENALTY, PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
 };

@@ -37,6 +37,9 @@ pub const DEFAULT_ROOT_ORDER: RootOrder = RootOrder::Shortest;
 /// equal conflicts by `g + 1.03 h`). See `docs/pb-ecbs.md`, "Greed".
 pub const DEFAULT_GREED: u32 = 33;
 
+/// The default [`PbConfig::root_penalty`]. See `docs/pb-ecbs.md`, "Dense roots".
+pub const DEFAULT_ROOT_PENALTY: u32 = 8;
+
 /// The order in which the root plans the agents, each against those before it (within
 /// [`PbConfig::root_batch`]'s batches).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -104,6 +107,12 @@ pub struct PbConfig {
     pub min_yield: f64,
     /// The order in which the root plans the agents.
     pub root_order: RootOrder,
+    /// Once many of the root's searches reach the A* backstop without a goal (the table
+    /// is dense: see `docs/pb-ecbs.md`, "Dense roots"), the later ones go to a
+    /// backstop that weighs each conflict as this many steps
+    /// (`lowlevel::Query::backstop_penalty`) after a few thousand expansions without a
+    /// goal. `0`: never (every root search as serial ECBS's).
+    pub root_penalty: u32,
 }
 
 impl Default for PbConfig {
@@ -118,6 +127,7 @@ impl Default for PbConfig {
             root_batch: DEFAULT_ROOT_BATCH,
             min_yield: DEFAULT_MIN_YIELD,
             root_order: DEFAULT_ROOT_ORDER,
+            root_penalty: DEFAULT_ROOT_PENALTY,
         }
     }
 }
@@ -193,6 +203,7 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
         root_cap: c.root_effort_cap,
         min_yield: c.min_yield,
         root_order: c.root_order,
+        root_penalty: c.root_penalty,
     };
     let mut hook = ParallelBypass::new(problem, params);
     let outcome = run_with(&mut ex, c.ecbs.high_level, budget, stats, &mut hook);

@@ -60,6 +60,7 @@ fn phase_off_is_exactly_serial_ecbs() {
                         root_effort_cap: None,
                         root_batch: 1,
                         root_order: RootOrder::Index,
+                        root_penalty: 0,
                         ..config(w, threads)
                     };
                     let pb = PbEcbs::new(off).solve(&inst, &budget);
@@ -249,4 +250,33 @@ fn warehouse_10_20_10_2_1_with_200_agents() {
 fn den312d_with_150_agents() {
     let (m, s) = (full_bench_path("maps/den312d.map"), full_bench_path("scens/den312d-random-1.scen"));
     solve_movingai(&m, &s, 150);
+}
+
+/// A root whose searches mostly reach their backstop (a root cap of 1: the plain
+/// backstop after 8 expansions without a goal) turns dense and plans its later agents
+/// with the penalized backstop: the run still solves within the bound, validates, and
+/// gives the same result on 1 and 2 threads; with `root_penalty = 0` it never switches.
+#[test]
+fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
+    let (m, s) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
+    let inst = load_instance(&m, &s, 150).unwrap_or_else(|e| panic!("{e}"));
+    let budget = Budget::unlimited().with_expansions(CAP);
+    let dense = |threads, root_penalty| PbConfig {
+        threads,
+        root_effort_cap: Some(1),
+        root_batch: 4,
+        root_penalty,
+        ..PbConfig::default()
+    };
+    let one = PbEcbs::new(dense(1, pb_ecbs::DEFAULT_ROOT_PENALTY)).solve(&inst, &budget);
+    check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("penalized root: {e}"));
+    let c = one.stats.pb.as_ref().expect("the search ran");
+    assert!(c.root_penalized > 0 && c.root_penalized < 150, "the root turned dense part way: {c:?}");
+    let two = PbEcbs::new(dense(2, pb_ecbs::DEFAULT_ROOT_PENALTY)).solve(&inst, &budget);
+    assert_eq!(key(&two), key(&one), "2 threads differ from 1");
+    assert_eq!(two.stats.pb.as_ref().map(|c| c.root_penalized), Some(c.root_penalized));
+    let off = PbEcbs::new(dense(1, 0)).solve(&inst, &budget);
+    check_solved(&inst, 2.0, &off).unwrap_or_else(|e| panic!("plain root: {e}"));
+    assert_eq!(off.stats.pb.as_ref().map(|c| c.root_penalized), Some(0));
+    assert_ne!(key(&off), key(&one), "the penalized backstop changed no path");
 }
