@@ -55,13 +55,24 @@ pub struct Query<'a> {
 }
 
 /// The FOCAL order ([`Query::greed`]) a search takes from when it has spent its effort
-/// cap without generating its goal: weighted A* `g + 2h` among nodes of equal conflicts.
-/// On an open map a search that must go round the others' paths otherwise widens over
+/// cap without generating its goal: weighted A* `g + 2h`, plus [`DIVE_PENALTY`] per
+/// conflict. On an open map a search that must go round the others' paths otherwise widens over
 /// every conflict-free state below the detour's cost before it reaches its goal once
 /// (Shanghai_0_256 with 2000 agents: a quarter to a half of the searches ran to `8 * cap`; the
 /// measurements are in docs/experiment-results.md, section 15). Any order inside FOCAL
 /// keeps the cost bound and the exact `f_min`.
 pub const DIVE_GREED: u32 = 2;
+
+/// What one conflict weighs in the dive's order ([`DIVE_GREED`]): past its effort cap
+/// without a goal, FOCAL orders by `g + 2h + DIVE_PENALTY * conflicts`, then by
+/// conflicts. Conflicts first, as before the cap, a search that cannot get past a
+/// conflict within the bound (a crowded street or bridge on an open city map) expands
+/// every conflict-free state of the bound before it takes the conflict, and ran to its
+/// A* backstop at `8 * cap`, whose shortest path then carried 7-20 conflicts. With the
+/// penalty it takes a conflict once avoiding it would cost more than about
+/// `DIVE_PENALTY` steps' worth of the key (docs/experiment-results.md, section 15).
+/// Any order inside FOCAL keeps the cost bound and the exact `f_min`.
+pub const DIVE_PENALTY: u32 = 32;
 
 /// A path found by the search.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -91,8 +102,8 @@ pub enum Failure {
 pub struct Counters {
     pub expanded: u64,
     pub generated: u64,
-    /// Searches that passed their effort cap without a goal and took [`DIVE_GREED`]'s
-    /// order.
+    /// Searches that passed their effort cap without a goal and took the dive's order
+    /// ([`DIVE_GREED`], [`DIVE_PENALTY`]).
     pub dives: u64,
 }
 
@@ -131,10 +142,34 @@ fn pack(major: u32, minor: u32, t: u32, id: u32) -> u128 {
     (major as u128) << 96 | (minor as u128) << 64 | ((u32::MAX - t) as u128) << 32 | id as u128
 }
 
-#[inline]
-fn focal_key(n: &Node, id: u32, greed: u32) -> u128 {
-    let minor = if greed == 0 { n.f } else { (greed as u64 * n.f as u64 - n.t as u64).min(u32::MAX as u64) as u32 };
-    pack(n.conflicts, minor, n.t, id)
+/// FOCAL's order: by conflicts, then by `f` or the greedy key ([`Query::greed`]); or,
+/// with a `penalty` (the dive's, [`DIVE_PENALTY`]), by the greedy key plus `penalty` per
+/// conflict, then by conflicts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Order {
+    greed: u32,
+    penalty: u32,
+}
+
+impl Order {
+    #[inline]
+    fn key(self, n: &Node, id: u32) -> u128 {
+        let g = self.greed as u64;
+        let minor = if g == 0 { n.f as u64 } else { g * n.f as u64 - n.t as u64 };
+        if self.penalty == 0 {
+            pack(n.conflicts, minor.min(u32::MAX as u64) as u32, n.t, id)
+        } else {
+            let major = minor + self.penalty as u64 * n.conflicts as u64;
+            pack(major.min(u32::MAX as u64) as u32, n.conflicts, n.t, id)
+        }
+    }
+
+    /// The conflicts a key of this order was made with.
+    #[inline]
+    fn conflicts(self, key: u128) -> u32 {
+        let (major, minor, _) = unpack(key);
+        if self.penalty == 0 { major } else { minor }
+    }
 }
 
 #[inline]
@@ -180,8 +215,8 @@ pub struct FocalSearch {
     /// Open nodes in A* order, built when a search passes `8 * effort_cap` expansions.
     astar: BinaryHeap<Reverse<u128>>,
     astar_mode: bool,
-    /// [`Query::greed`] of the current search.
-    greed: u32,
+    /// FOCAL's order in the current search ([`Query::greed`], then the dive's).
+    order: Order,
     /// The current search's [`ConstraintSet::earliest_goal_time`]: a path is never
     /// trimmed below it.
     earliest: u32,
@@ -244,7 +279,7 @@ impl FocalSearch {
             self.astar.push(Reverse(astar_key(&node, id)));
         } else if node.f <= threshold {
             self.nodes[id as usize].in_focal = true;
-            self.focal.push(Reverse(focal_key(&node, id, self.greed)));
+            self.focal.push(Reverse(self.order.key(&node, id)));
         }
         self.counters.generated += 1;
         id
@@ -271,27 +306,27 @@ impl FocalSearch {
     fn admit(&mut self, old: u32, new: u32) {
         let from = (old.saturating_add(1).max(self.f_base) - self.f_base) as usize;
         let to = ((new.max(self.f_base) - self.f_base) as usize + 1).min(self.used);
-        let greed = self.greed;
+        let order = self.order;
         for b in from..to {
             for &id in &self.buckets[b] {
                 let n = &mut self.nodes[id as usize];
                 if !n.closed && !n.in_focal {
                     n.in_focal = true;
-                    self.focal.push(Reverse(focal_key(n, id, greed)));
+                    self.focal.push(Reverse(order.key(n, id)));
                 }
             }
         }
     }
 
-    /// Orders FOCAL by `greed` from now on: every open entry is keyed again.
-    fn regreed(&mut self, greed: u32) {
-        self.greed = greed;
+    /// Orders FOCAL by `order` from now on: every open entry is keyed again.
+    fn reorder(&mut self, order: Order) {
+        let old = std::mem::replace(&mut self.order, order);
         let nodes = &self.nodes;
         let entries: Vec<_> = self.focal.drain().collect();
         self.focal.extend(entries.into_iter().filter_map(|Reverse(key)| {
-            let (conflicts, _, id) = unpack(key);
+            let id = unpack(key).2;
             let n = &nodes[id as usize];
-            (!n.closed && n.conflicts == conflicts).then(|| Reverse(focal_key(n, id, greed)))
+            (!n.closed && n.conflicts == old.conflicts(key)).then(|| Reverse(order.key(n, id)))
         }));
     }
 
@@ -319,7 +354,7 @@ impl FocalSearch {
             return Err(Failure::NoPath);
         }
         self.reset(h0, q.grid.num_cells(), max_t);
-        self.greed = q.greed;
+        self.order = Order { greed: q.greed, penalty: 0 };
         self.earliest = earliest;
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
@@ -340,7 +375,7 @@ impl FocalSearch {
         let cap = q.effort_cap.unwrap_or(u64::MAX);
         // Best goal node generated within the bound: (conflicts incl. later visits, id).
         let mut best: Option<(u32, u32)> = None;
-        // Whether FOCAL has taken `DIVE_GREED`'s order (once past the cap without a goal).
+        // Whether FOCAL has taken the dive's order (once past the cap without a goal).
         let mut dived = false;
         if q.start == q.goal && earliest == 0 {
             best = Some((self.goal_visits.get(1).copied().unwrap_or(0), root_id));
@@ -358,8 +393,10 @@ impl FocalSearch {
             if !dived && best.is_none() && expanded_here >= cap && !self.astar_mode {
                 dived = true;
                 self.counters.dives += 1;
-                if !(1..=DIVE_GREED).contains(&self.greed) {
-                    self.regreed(DIVE_GREED);
+                let greed = if (1..=DIVE_GREED).contains(&self.order.greed) { self.order.greed } else { DIVE_GREED };
+                let order = Order { greed, penalty: DIVE_PENALTY };
+                if order != self.order {
+                    self.reorder(order);
                 }
             }
             if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
@@ -375,8 +412,8 @@ impl FocalSearch {
             // FOCAL is never empty while OPEN is not (the node with f_min is always
             // admitted); treat it as exhausted to be safe.
             let Some(Reverse(key)) = heap.pop() else { return Err(Failure::NoPath) };
-            let (major, minor, id) = unpack(key);
-            let conflicts = if self.astar_mode { minor } else { major };
+            let id = unpack(key).2;
+            let conflicts = if self.astar_mode { unpack(key).1 } else { self.order.conflicts(key) };
             if self.nodes[id as usize].conflicts != conflicts {
                 continue; // stale entry
             }
@@ -453,7 +490,7 @@ impl FocalSearch {
                     if self.astar_mode {
                         self.astar.push(Reverse(astar_key(o, old)));
                     } else if o.in_focal {
-                        self.focal.push(Reverse(focal_key(o, old, self.greed)));
+                        self.focal.push(Reverse(self.order.key(o, old)));
                     }
                 } else {
                     let n = Node {
@@ -782,7 +819,7 @@ mod tests {
         // An open 40x40 grid, the goal 39 cells to the right, and half way three agents
         // resting in a column on the only shortest path: the conflict-free way goes round
         // them (cost 45), and by f the search expands more than 80 states before it finds
-        // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h); a cap
+        // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h + 32 c); a cap
         // past that search's expansions finds the way before it. Either way the path keeps the bound and the lower
         // bound is exact.
         let side = 40;
@@ -803,6 +840,49 @@ mod tests {
             assert_eq!(capped.counters.dives, dives, "cap {cap}");
             assert!(r.cost <= threshold32(2.0, r.lb) && r.lb == 39, "cap {cap}: {r:?}");
             assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+        }
+    }
+
+    #[test]
+    fn a_dive_takes_a_conflict_it_cannot_avoid_instead_of_flooding() {
+        // An open 100x30 grid cut by a column of agents resting on x = 70 for good:
+        // every way from the start on the left to the goal on the right crosses it, so
+        // every path has a conflict. Conflicts first, a search expands every
+        // conflict-free state left of the column within the bound before it crosses (far
+        // more than 8 times a cap of 1000, its A* backstop). The dive's penalty makes it
+        // cross after the cap, well before the backstop, with the one conflict no path
+        // avoids; the path keeps the bound and the constraints (a wait forced at t = 1),
+        // and the lower bound is exact.
+        let (width, height) = (100, 30);
+        let pic = vec![".".repeat(width); height].join("\n");
+        let fx = fixture(&pic, (0, 15), (99, 15));
+        let mut cat = Cat::new(fx.grid.num_cells());
+        for y in 0..height as u32 {
+            cat.add_path(&[fx.grid.cell_at(70, y).unwrap()]);
+        }
+        let wait = Constraint::Vertex { cell: fx.grid.cell_at(1, 15).unwrap(), t: 1 };
+        let cs = ConstraintSet::new(fx.goal, [wait]);
+        let cap = 1000;
+        let mut wide = FocalSearch::new();
+        let r = wide.search(&query(&fx, &cs, &cat, 2.0)).unwrap();
+        // the wait at t = 1 makes the optimum 100
+        assert_eq!((r.conflicts, r.lb), (1, 100));
+        assert!(wide.counters.expanded > 8 * cap, "uncapped: {} expansions", wide.counters.expanded);
+        let mut capped = FocalSearch::new();
+        let r = capped.search(&Query { effort_cap: Some(cap), greed: 33, ..query(&fx, &cs, &cat, 2.0) }).unwrap();
+        assert_eq!((capped.counters.dives, r.conflicts, r.lb), (1, 1, 100));
+        assert!(
+            capped.counters.expanded < 8 * cap,
+            "capped: {} expansions, uncapped {}",
+            capped.counters.expanded,
+            wide.counters.expanded
+        );
+        assert!(r.cost <= threshold32(2.0, r.lb));
+        assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+        for (t, step) in r.path.windows(2).enumerate() {
+            let t = t as u32 + 1;
+            assert!(fx.grid.adjacent(step[0], step[1]) || step[0] == step[1]);
+            assert!(!cs.vertex_blocked(step[1], t) && !cs.edge_blocked(step[0], step[1], t));
         }
     }
 
