@@ -245,6 +245,12 @@ impl Expander {
         self.second = Some((join, scratch));
     }
 
+    /// How many scratch CATs [`Expander::seed_cats`] would fill (those that hold nothing
+    /// yet): what a caller's memory check counts before the copies are made.
+    pub fn cats_to_seed(&self) -> usize {
+        usize::from(self.main.cat.is_empty()) + self.second.as_ref().map_or(0, |(_, s)| usize::from(s.cat.is_empty()))
+    }
+
     /// Gives every scratch CAT that holds nothing yet (before the first expansion) a copy
     /// of `from`, so that its first sync adds and removes only what differs instead of
     /// building a whole table (PB-ECBS passes its phase's table).

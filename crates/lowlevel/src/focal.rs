@@ -55,24 +55,32 @@ pub struct Query<'a> {
 }
 
 /// The FOCAL order ([`Query::greed`]) a search takes from when it has spent its effort
-/// cap without generating its goal: weighted A* `g + 2h`, plus [`DIVE_PENALTY`] per
-/// conflict. On an open map a search that must go round the others' paths otherwise widens over
+/// cap without generating its goal: weighted A* `g + 2h` among nodes of equal conflicts
+/// (from [`DIVE_PENALTY_AFTER`] times the cap on, plus [`DIVE_PENALTY`] per conflict
+/// instead). On an open map a search that must go round the others' paths otherwise widens over
 /// every conflict-free state below the detour's cost before it reaches its goal once
 /// (Shanghai_0_256 with 2000 agents: a quarter to a half of the searches ran to `8 * cap`; the
 /// measurements are in docs/experiment-results.md, section 15). Any order inside FOCAL
 /// keeps the cost bound and the exact `f_min`.
 pub const DIVE_GREED: u32 = 2;
 
-/// What one conflict weighs in the dive's order ([`DIVE_GREED`]): past its effort cap
-/// without a goal, FOCAL orders by `g + 2h + DIVE_PENALTY * conflicts`, then by
-/// conflicts. Conflicts first, as before the cap, a search that cannot get past a
-/// conflict within the bound (a crowded street or bridge on an open city map) expands
-/// every conflict-free state of the bound before it takes the conflict, and ran to its
-/// A* backstop at `8 * cap`, whose shortest path then carried 7-20 conflicts. With the
-/// penalty it takes a conflict once avoiding it would cost more than about
-/// `DIVE_PENALTY` steps' worth of the key (docs/experiment-results.md, section 15).
+/// What one conflict weighs in the dive's order ([`DIVE_GREED`]) from
+/// [`DIVE_PENALTY_AFTER`] times the effort cap on, with no goal found: FOCAL orders by
+/// `g + 2h + DIVE_PENALTY * conflicts`, then by conflicts. Conflicts first, a search
+/// that cannot get past a conflict within the bound (a crowded street on an open city
+/// map) expands every conflict-free state of the bound before it takes the conflict, and
+/// ran to its A* backstop at `8 * cap`, whose shortest path then carried 7-20 conflicts.
+/// With the penalty it takes a conflict once avoiding it would cost more than about
+/// `DIVE_PENALTY` steps' worth of the key (docs/experiment-results.md, section 15.1).
 /// Any order inside FOCAL keeps the cost bound and the exact `f_min`.
 pub const DIVE_PENALTY: u32 = 32;
+
+/// From this many times the effort cap on, a search still without a goal weighs its
+/// conflicts by [`DIVE_PENALTY`]. Before that the dive keeps conflicts first, which
+/// finds the conflict-free way round when there is one: with the penalty from the cap
+/// itself, more splits came back with a conflict and the high level needed up to 18
+/// times the expansions on the city map (section 15.1).
+pub const DIVE_PENALTY_AFTER: u64 = 4;
 
 /// A path found by the search.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -103,7 +111,7 @@ pub struct Counters {
     pub expanded: u64,
     pub generated: u64,
     /// Searches that passed their effort cap without a goal and took the dive's order
-    /// ([`DIVE_GREED`], [`DIVE_PENALTY`]).
+    /// ([`DIVE_GREED`]).
     pub dives: u64,
 }
 
@@ -394,10 +402,17 @@ impl FocalSearch {
                 dived = true;
                 self.counters.dives += 1;
                 let greed = if (1..=DIVE_GREED).contains(&self.order.greed) { self.order.greed } else { DIVE_GREED };
-                let order = Order { greed, penalty: DIVE_PENALTY };
+                let order = Order { greed, penalty: 0 };
                 if order != self.order {
                     self.reorder(order);
                 }
+            }
+            if dived
+                && self.order.penalty == 0
+                && !self.astar_mode
+                && expanded_here >= cap.saturating_mul(DIVE_PENALTY_AFTER)
+            {
+                self.reorder(Order { penalty: DIVE_PENALTY, ..self.order });
             }
             if !self.astar_mode && expanded_here >= cap.saturating_mul(8) {
                 self.enter_astar_mode();
@@ -819,7 +834,7 @@ mod tests {
         // An open 40x40 grid, the goal 39 cells to the right, and half way three agents
         // resting in a column on the only shortest path: the conflict-free way goes round
         // them (cost 45), and by f the search expands more than 80 states before it finds
-        // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h + 32 c); a cap
+        // it. With a cap of 10 it has no goal at 10 and dives (FOCAL by g + 2h); a cap
         // past that search's expansions finds the way before it. Either way the path keeps the bound and the lower
         // bound is exact.
         let side = 40;
@@ -849,8 +864,8 @@ mod tests {
         // every way from the start on the left to the goal on the right crosses it, so
         // every path has a conflict. Conflicts first, a search expands every
         // conflict-free state left of the column within the bound before it crosses (far
-        // more than 8 times a cap of 1000, its A* backstop). The dive's penalty makes it
-        // cross after the cap, well before the backstop, with the one conflict no path
+        // more than 8 times a cap of 2000, its A* backstop). The dive's penalty, from 4
+        // times the cap on, makes it cross before the backstop, with the one conflict no path
         // avoids; the path keeps the bound and the constraints (a wait forced at t = 1),
         // and the lower bound is exact.
         let (width, height) = (100, 30);
@@ -862,7 +877,7 @@ mod tests {
         }
         let wait = Constraint::Vertex { cell: fx.grid.cell_at(1, 15).unwrap(), t: 1 };
         let cs = ConstraintSet::new(fx.goal, [wait]);
-        let cap = 1000;
+        let cap = 2000;
         let mut wide = FocalSearch::new();
         let r = wide.search(&query(&fx, &cs, &cat, 2.0)).unwrap();
         // the wait at t = 1 makes the optimum 100

@@ -426,8 +426,15 @@ impl BeforeExpand for ParallelBypass {
         };
         self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
         // The expansion that follows syncs its CATs to this node: copies of this one
-        // differ from it in the last round's picks only.
-        ex.seed_cats(&self.cat);
+        // differ from it in the last round's picks only. The copies count before they
+        // are made (at 4000 warehouse agents two of them are about 80 MB, which the
+        // loop's next check would see only after the expansion).
+        let copies = (ex.cats_to_seed() * self.cat.cat().bytes()) as u64;
+        let result =
+            result.and_then(|()| budget.check_held(0, || ex.held_bytes() + self.bytes() + node.bytes() + copies));
+        if result.is_ok() {
+            ex.seed_cats(&self.cat);
+        }
         // A phase whose candidates mostly fail repeats searches the ECBS step would make
         // anyway (an agent's path changes mostly when a split replans it): stop paying.
         let (tried, adopted) = (self.counters.searches - searches, self.counters.accepted - accepted);
