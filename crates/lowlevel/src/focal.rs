@@ -66,13 +66,32 @@ pub struct Query<'a> {
 }
 
 /// The FOCAL order ([`Query::greed`]) a search takes from when it has spent its effort
-/// cap without generating its goal: weighted A* `g + 2h` among nodes of equal conflicts.
-/// On an open map a search that must go round the others' paths otherwise widens over
+/// cap without generating its goal: weighted A* `g + 2h` among nodes of equal conflicts
+/// (from [`DIVE_PENALTY_AFTER`] times the cap on, plus [`DIVE_PENALTY`] per conflict
+/// instead). On an open map a search that must go round the others' paths otherwise widens over
 /// every conflict-free state below the detour's cost before it reaches its goal once
 /// (Shanghai_0_256 with 2000 agents: a quarter to a half of the searches ran to `8 * cap`; the
 /// measurements are in docs/experiment-results.md, section 15). Any order inside FOCAL
 /// keeps the cost bound and the exact `f_min`.
 pub const DIVE_GREED: u32 = 2;
+
+/// What one conflict weighs in the dive's order ([`DIVE_GREED`]) from
+/// [`DIVE_PENALTY_AFTER`] times the effort cap on, with no goal found: FOCAL orders by
+/// `g + 2h + DIVE_PENALTY * conflicts`, then by conflicts. Conflicts first, a search
+/// that cannot get past a conflict within the bound (a crowded street on an open city
+/// map) expands every conflict-free state of the bound before it takes the conflict, and
+/// ran to its A* backstop at `8 * cap`, whose shortest path then carried 7-20 conflicts.
+/// With the penalty it takes a conflict once avoiding it would cost more than about
+/// `DIVE_PENALTY` steps' worth of the key (docs/experiment-results.md, section 15.1).
+/// Any order inside FOCAL keeps the cost bound and the exact `f_min`.
+pub const DIVE_PENALTY: u32 = 32;
+
+/// From this many times the effort cap on, a search still without a goal weighs its
+/// conflicts by [`DIVE_PENALTY`]. Before that the dive keeps conflicts first, which
+/// finds the conflict-free way round when there is one: with the penalty from the cap
+/// itself, more splits came back with a conflict and the high level needed up to 18
+/// times the expansions on the city map (section 15.1).
+pub const DIVE_PENALTY_AFTER: u64 = 4;
 
 /// A path found by the search.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -102,8 +121,8 @@ pub enum Failure {
 pub struct Counters {
     pub expanded: u64,
     pub generated: u64,
-    /// Searches that passed their effort cap without a goal and took [`DIVE_GREED`]'s
-    /// order.
+    /// Searches that passed their effort cap without a goal and took the dive's order
+    /// ([`DIVE_GREED`]).
     pub dives: u64,
     /// Searches that passed `8 * effort_cap` expansions without a goal and took A* order.
     pub backstops: u64,
@@ -144,10 +163,34 @@ fn pack(major: u32, minor: u32, t: u32, id: u32) -> u128 {
     (major as u128) << 96 | (minor as u128) << 64 | ((u32::MAX - t) as u128) << 32 | id as u128
 }
 
-#[inline]
-fn focal_key(n: &Node, id: u32, greed: u32) -> u128 {
-    let minor = if greed == 0 { n.f } else { (greed as u64 * n.f as u64 - n.t as u64).min(u32::MAX as u64) as u32 };
-    pack(n.conflicts, minor, n.t, id)
+/// FOCAL's order: by conflicts, then by `f` or the greedy key ([`Query::greed`]); or,
+/// with a `penalty` (the dive's, [`DIVE_PENALTY`]), by the greedy key plus `penalty` per
+/// conflict, then by conflicts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Order {
+    greed: u32,
+    penalty: u32,
+}
+
+impl Order {
+    #[inline]
+    fn key(self, n: &Node, id: u32) -> u128 {
+        let g = self.greed as u64;
+        let minor = if g == 0 { n.f as u64 } else { g * n.f as u64 - n.t as u64 };
+        if self.penalty == 0 {
+            pack(n.conflicts, minor.min(u32::MAX as u64) as u32, n.t, id)
+        } else {
+            let major = minor + self.penalty as u64 * n.conflicts as u64;
+            pack(major.min(u32::MAX as u64) as u32, n.conflicts, n.t, id)
+        }
+    }
+
+    /// The conflicts a key of this order was made with.
+    #[inline]
+    fn conflicts(self, key: u128) -> u32 {
+        let (major, minor, _) = unpack(key);
+        if self.penalty == 0 { major } else { minor }
+    }
 }
 
 #[inline]
@@ -199,9 +242,9 @@ pub struct FocalSearch {
     astar: BinaryHeap<Reverse<u128>>,
     astar_mode: bool,
     /// [`Query::backstop_penalty`] of the current search.
-    penalty: u32,
-    /// [`Query::greed`] of the current search.
-    greed: u32,
+    backstop_penalty: u32,
+    /// FOCAL's order in the current search ([`Query::greed`], then the dive's).
+    order: Order,
     /// The current search's [`ConstraintSet::earliest_goal_time`]: a path is never
     /// trimmed below it.
     earliest: u32,
@@ -261,12 +304,12 @@ impl FocalSearch {
         self.buckets[b].push(id);
         // In A* mode FOCAL is never popped again: only the A* heap is fed.
         if self.astar_mode {
-            if self.penalty == 0 || node.f <= threshold {
-                self.astar.push(Reverse(astar_key(&node, id, self.penalty)));
+            if self.backstop_penalty == 0 || node.f <= threshold {
+                self.astar.push(Reverse(astar_key(&node, id, self.backstop_penalty)));
             }
         } else if node.f <= threshold {
             self.nodes[id as usize].in_focal = true;
-            self.focal.push(Reverse(focal_key(&node, id, self.greed)));
+            self.focal.push(Reverse(self.order.key(&node, id)));
         }
         self.counters.generated += 1;
         id
@@ -298,27 +341,27 @@ impl FocalSearch {
 
     /// Admits to FOCAL the open nodes with `old < f <= new` (thresholds).
     fn admit(&mut self, old: u32, new: u32) {
-        let greed = self.greed;
+        let order = self.order;
         for b in self.buckets_between(old, new) {
             for &id in &self.buckets[b] {
                 let n = &mut self.nodes[id as usize];
                 if !n.closed && !n.in_focal {
                     n.in_focal = true;
-                    self.focal.push(Reverse(focal_key(n, id, greed)));
+                    self.focal.push(Reverse(order.key(n, id)));
                 }
             }
         }
     }
 
-    /// Orders FOCAL by `greed` from now on: every open entry is keyed again.
-    fn regreed(&mut self, greed: u32) {
-        self.greed = greed;
+    /// Orders FOCAL by `order` from now on: every open entry is keyed again.
+    fn reorder(&mut self, order: Order) {
+        let old = std::mem::replace(&mut self.order, order);
         let nodes = &self.nodes;
         let entries: Vec<_> = self.focal.drain().collect();
         self.focal.extend(entries.into_iter().filter_map(|Reverse(key)| {
-            let (conflicts, _, id) = unpack(key);
+            let id = unpack(key).2;
             let n = &nodes[id as usize];
-            (!n.closed && n.conflicts == conflicts).then(|| Reverse(focal_key(n, id, greed)))
+            (!n.closed && n.conflicts == old.conflicts(key)).then(|| Reverse(order.key(n, id)))
         }));
     }
 
@@ -327,7 +370,7 @@ impl FocalSearch {
     fn enter_astar_mode(&mut self, threshold: u32) {
         self.astar_mode = true;
         self.counters.backstops += 1;
-        let penalty = self.penalty;
+        let penalty = self.backstop_penalty;
         let open = self.nodes.iter().enumerate().filter(|(_, n)| !n.closed && (penalty == 0 || n.f <= threshold));
         self.astar.extend(open.map(|(id, n)| Reverse(astar_key(n, id as u32, penalty))));
     }
@@ -339,7 +382,7 @@ impl FocalSearch {
             for &id in &self.buckets[b] {
                 let n = &self.nodes[id as usize];
                 if !n.closed {
-                    self.astar.push(Reverse(astar_key(n, id, self.penalty)));
+                    self.astar.push(Reverse(astar_key(n, id, self.backstop_penalty)));
                 }
             }
         }
@@ -362,8 +405,8 @@ impl FocalSearch {
             return Err(Failure::NoPath);
         }
         self.reset(h0, q.grid.num_cells(), max_t);
-        self.greed = q.greed;
-        self.penalty = q.backstop_penalty;
+        self.order = Order { greed: q.greed, penalty: 0 };
+        self.backstop_penalty = q.backstop_penalty;
         self.earliest = earliest;
         q.cat.visits_from(q.goal, &mut self.goal_visits);
         let mut threshold = threshold32(q.w, h0);
@@ -397,7 +440,7 @@ impl FocalSearch {
             if new_threshold > threshold {
                 if !self.astar_mode {
                     self.admit(threshold, new_threshold);
-                } else if self.penalty > 0 {
+                } else if self.backstop_penalty > 0 {
                     self.admit_astar(threshold, new_threshold);
                 }
                 threshold = new_threshold;
@@ -408,9 +451,18 @@ impl FocalSearch {
             if !dived && best.is_none() && expanded_here >= cap && !self.astar_mode {
                 dived = true;
                 self.counters.dives += 1;
-                if !(1..=DIVE_GREED).contains(&self.greed) {
-                    self.regreed(DIVE_GREED);
+                let greed = if (1..=DIVE_GREED).contains(&self.order.greed) { self.order.greed } else { DIVE_GREED };
+                let order = Order { greed, penalty: 0 };
+                if order != self.order {
+                    self.reorder(order);
                 }
+            }
+            if dived
+                && self.order.penalty == 0
+                && !self.astar_mode
+                && expanded_here >= cap.saturating_mul(DIVE_PENALTY_AFTER)
+            {
+                self.reorder(Order { penalty: DIVE_PENALTY, ..self.order });
             }
             // Far past the effort cap with no goal found yet: A* order (f, then fewer
             // conflicts, then deeper first) reaches the goal in about a path length of
@@ -422,8 +474,8 @@ impl FocalSearch {
             // FOCAL is never empty while OPEN is not (the node with f_min is always
             // admitted); treat it as exhausted to be safe.
             let Some(Reverse(key)) = heap.pop() else { return Err(Failure::NoPath) };
-            let (major, minor, id) = unpack(key);
-            let conflicts = if self.astar_mode { minor } else { major };
+            let id = unpack(key).2;
+            let conflicts = if self.astar_mode { unpack(key).1 } else { self.order.conflicts(key) };
             if self.nodes[id as usize].conflicts != conflicts {
                 continue; // stale entry
             }
@@ -448,7 +500,7 @@ impl FocalSearch {
             // a penalized backstop runs until it pops a goal (its order weighs conflicts)
             if let Some((c, best_id)) = best
                 && expanded_here >= cap
-                && !(self.astar_mode && self.penalty > 0)
+                && !(self.astar_mode && self.backstop_penalty > 0)
             {
                 return Ok(self.finish_with(best_id, c, f_min));
             }
@@ -500,11 +552,11 @@ impl FocalSearch {
                     o.conflicts = conflicts;
                     o.parent = id;
                     if self.astar_mode {
-                        if self.penalty == 0 || o.f <= threshold {
-                            self.astar.push(Reverse(astar_key(o, old, self.penalty)));
+                        if self.backstop_penalty == 0 || o.f <= threshold {
+                            self.astar.push(Reverse(astar_key(o, old, self.backstop_penalty)));
                         }
                     } else if o.in_focal {
-                        self.focal.push(Reverse(focal_key(o, old, self.greed)));
+                        self.focal.push(Reverse(self.order.key(o, old)));
                     }
                 } else {
                     let n = Node {
@@ -863,6 +915,49 @@ mod tests {
             assert_eq!(capped.counters.dives, dives, "cap {cap}");
             assert!(r.cost <= threshold32(2.0, r.lb) && r.lb == 39, "cap {cap}: {r:?}");
             assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+        }
+    }
+
+    #[test]
+    fn a_dive_takes_a_conflict_it_cannot_avoid_instead_of_flooding() {
+        // An open 100x30 grid cut by a column of agents resting on x = 70 for good:
+        // every way from the start on the left to the goal on the right crosses it, so
+        // every path has a conflict. Conflicts first, a search expands every
+        // conflict-free state left of the column within the bound before it crosses (far
+        // more than 8 times a cap of 2000, its A* backstop). The dive's penalty, from 4
+        // times the cap on, makes it cross before the backstop, with the one conflict no path
+        // avoids; the path keeps the bound and the constraints (a wait forced at t = 1),
+        // and the lower bound is exact.
+        let (width, height) = (100, 30);
+        let pic = vec![".".repeat(width); height].join("\n");
+        let fx = fixture(&pic, (0, 15), (99, 15));
+        let mut cat = Cat::new(fx.grid.num_cells());
+        for y in 0..height as u32 {
+            cat.add_path(&[fx.grid.cell_at(70, y).unwrap()]);
+        }
+        let wait = Constraint::Vertex { cell: fx.grid.cell_at(1, 15).unwrap(), t: 1 };
+        let cs = ConstraintSet::new(fx.goal, [wait]);
+        let cap = 2000;
+        let mut wide = FocalSearch::new();
+        let r = wide.search(&query(&fx, &cs, &cat, 2.0)).unwrap();
+        // the wait at t = 1 makes the optimum 100
+        assert_eq!((r.conflicts, r.lb), (1, 100));
+        assert!(wide.counters.expanded > 8 * cap, "uncapped: {} expansions", wide.counters.expanded);
+        let mut capped = FocalSearch::new();
+        let r = capped.search(&Query { effort_cap: Some(cap), greed: 33, ..query(&fx, &cs, &cat, 2.0) }).unwrap();
+        assert_eq!((capped.counters.dives, r.conflicts, r.lb), (1, 1, 100));
+        assert!(
+            capped.counters.expanded < 8 * cap,
+            "capped: {} expansions, uncapped {}",
+            capped.counters.expanded,
+            wide.counters.expanded
+        );
+        assert!(r.cost <= threshold32(2.0, r.lb));
+        assert_eq!((r.path[0], *r.path.last().unwrap()), (fx.start, fx.goal));
+        for (t, step) in r.path.windows(2).enumerate() {
+            let t = t as u32 + 1;
+            assert!(fx.grid.adjacent(step[0], step[1]) || step[0] == step[1]);
+            assert!(!cs.vertex_blocked(step[1], t) && !cs.edge_blocked(step[0], step[1], t));
         }
     }
 
