@@ -193,14 +193,12 @@ impl Order {
     }
 }
 
+/// The backstop's order ([`Query::backstop_penalty`]): A* by `f`, then conflicts; or,
+/// with a penalty, the dive's penalized order (`g + 2h + penalty * conflicts`, then
+/// conflicts). Either way the conflicts are the key's minor part.
 #[inline]
 fn astar_key(n: &Node, id: u32, penalty: u32) -> u128 {
-    if penalty == 0 {
-        return pack(n.f, n.conflicts, n.t, id);
-    }
-    // f + h + penalty * conflicts = g + 2h + penalty * conflicts
-    let major = 2 * n.f as u64 - n.t as u64 + penalty as u64 * n.conflicts as u64;
-    pack(major.min(u32::MAX as u64) as u32, n.conflicts, n.t, id)
+    if penalty == 0 { pack(n.f, n.conflicts, n.t, id) } else { Order { greed: DIVE_GREED, penalty }.key(n, id) }
 }
 
 /// `(major, minor, node id)` of a packed entry.
