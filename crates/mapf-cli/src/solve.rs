@@ -390,6 +390,8 @@ mod tests {
             "--min-yield",
             "--root-order",
             "--root-penalty",
+            "--repair-group",
+            "--repair-window",
             "--ll-cap",
             "--ll-greed",
             "--improve-threads",

@@ -197,6 +197,10 @@ fn pb_ecbs_root_and_phase_options() {
         "index",
         "--ll-greed",
         "0",
+        "--repair-group",
+        "2",
+        "--repair-window",
+        "1",
     ];
     let mut solve = vec!["solve", "-q", "-o", plan.to_str().unwrap()];
     solve.extend(args);
@@ -207,6 +211,9 @@ fn pb_ecbs_root_and_phase_options() {
     mapf(&["solve", "--algo", "pb-ecbs", "--root-batch", "0"]).expect(2, &["--root-batch", "at least 1"]);
     mapf(&["solve", "--algo", "pb-ecbs", "--root-order", "random"]).expect(2, &["--root-order", "index, shortest"]);
     mapf(&["solve", "--root-order", "index"]).expect(2, &["--root-order index", "pb-ecbs or pb-eecbs only"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--repair-window", "0"]).expect(2, &["--repair-window", "at least 1"]);
+    mapf(&["solve", "--algo", "pb-ecbs", "--repair-group", "-1"]).expect(2, &["--repair-group", "whole number >= 0"]);
+    mapf(&["solve", "--repair-group", "4"]).expect(2, &["--repair-group 4", "pb-ecbs or pb-eecbs only"]);
     mapf(&["solve", "--ll-greed", "-1"]).expect(2, &["--ll-greed", "whole number from 0"]);
     // --ll-greed applies to every solver
     mapf(&["solve", "-q", "--ll-greed", "33", "-o", plan.to_str().unwrap()]).expect(0, &[]);

@@ -88,6 +88,9 @@ pub struct PhaseTimes {
     /// Building the root node.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root: Option<f64>,
+    /// PB-ECBS: the group repairs of stalled nodes (their recounts included).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub repair: Option<f64>,
 }
 
 /// What PB-ECBS's parallel bypass phase did in one run.
@@ -125,6 +128,19 @@ pub struct PbFigures {
     /// phase adopted too few of its candidates (`PbConfig::min_yield`).
     #[serde(default)]
     pub skipped: u64,
+    /// Group repairs of nodes the search stalled on (`PbConfig::repair_group`), the
+    /// groups they replanned and adopted, the conflicts they removed, and their searches'
+    /// low-level expansions.
+    #[serde(default)]
+    pub repairs: u64,
+    #[serde(default)]
+    pub repair_groups: u64,
+    #[serde(default)]
+    pub repair_adopted: u64,
+    #[serde(default)]
+    pub repair_resolved: u64,
+    #[serde(default)]
+    pub repair_ll_expanded: u64,
 }
 
 /// The improvement after the search (the `improve` crate): `soc` is the improved SOC.

@@ -176,6 +176,17 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_penalty: Option<u32>,
 
+    /// pb-ecbs, pb-eecbs: when the search stalls, replan groups of up to N agents in conflict together (0: never) [default: 8]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::count_or_zero)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub repair_group: Option<u64>,
+
+    /// pb-ecbs, pb-eecbs: nodes popped between two looks at whether the search has stalled [default: 64]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count_u64)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub repair_window: Option<u64>,
+
     /// Threads of --improve [default: --threads]
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true, value_parser = parse::count)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -238,6 +249,8 @@ impl Default for SolverSpec {
             root_cap: None,
             root_order: None,
             root_penalty: None,
+            repair_group: None,
+            repair_window: None,
             improve_threads: None,
             improve_rule: None,
             improve_group: None,
@@ -298,6 +311,8 @@ impl SolverSpec {
             (opt("root-cap", self.root_cap), PB),
             (opt("root-order", self.root_order.map(RootOrder::name)), PB),
             (opt("root-penalty", self.root_penalty), PB),
+            (opt("repair-group", self.repair_group), PB),
+            (opt("repair-window", self.repair_window), PB),
         ]
         .into_iter()
         .filter_map(|(flag, algos)| flag.map(|f| (f, algos)))
@@ -325,6 +340,9 @@ impl SolverSpec {
         let zero = |v: Option<usize>| v == Some(0);
         if [self.threads, self.alpha, self.root_batch, self.improve_threads, self.improve_group].into_iter().any(zero) {
             return bad("threads, alpha, root-batch, improve-threads, improve-group", "must be at least 1");
+        }
+        if self.repair_window == Some(0) {
+            return bad("--repair-window 0", "must be at least 1");
         }
         for (flag, n) in [("threads", self.threads), ("improve-threads", self.improve_threads)] {
             if let Some(n) = n.filter(|&n| n > MAX_THREADS) {
@@ -419,6 +437,10 @@ impl SolverSpec {
                 min_yield: self.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
                 root_order: self.root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER),
                 root_penalty: self.root_penalty.unwrap_or(pb_ecbs::DEFAULT_ROOT_PENALTY),
+                repair_group: self
+                    .repair_group
+                    .map_or(pb_ecbs::DEFAULT_REPAIR_GROUP, |g| g.min(usize::MAX as u64) as usize),
+                repair_window: self.repair_window.unwrap_or(pb_ecbs::DEFAULT_REPAIR_WINDOW),
                 ..PbConfig::default()
             })),
         }

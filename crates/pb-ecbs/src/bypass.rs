@@ -9,6 +9,7 @@
 //! Rounds repeat while the node's conflicts keep falling; see [`ParallelBypass`].
 
 use crate::count::WindowCounter;
+use crate::repair::Repair;
 use crate::select::Selector;
 use crate::solver::RootOrder;
 use ecbs_serial::bypass::{self, Admission};
@@ -52,10 +53,35 @@ struct Worker {
 
 /// How hard one search tries (see [`Query`]): the effort cap and the A* backstop.
 #[derive(Clone, Copy, Debug, Default)]
-struct Effort {
-    cap: Option<u64>,
-    backstop: Option<u64>,
-    penalty: u32,
+pub(crate) struct Effort {
+    pub(crate) cap: Option<u64>,
+    pub(crate) backstop: Option<u64>,
+    pub(crate) penalty: u32,
+}
+
+/// The query for `agent` of `p` under `cons` against `cat`.
+pub(crate) fn query<'a>(
+    p: &'a Problem,
+    agent: usize,
+    cons: &'a ConstraintSet,
+    cat: &'a Cat,
+    effort: Effort,
+    budget: &'a Budget,
+) -> Query<'a> {
+    Query {
+        grid: &p.instance.grid,
+        dist: &p.dist[agent],
+        start: p.instance.starts[agent],
+        goal: p.instance.goals[agent],
+        constraints: cons,
+        cat,
+        w: p.w,
+        budget: Some(budget),
+        effort_cap: effort.cap,
+        backstop: effort.backstop,
+        backstop_penalty: effort.penalty,
+        greed: p.greed,
+    }
 }
 
 /// Plans `agent` under `constraints` against `cat` on the calling thread's scratch.
@@ -71,21 +97,7 @@ fn plan_on_worker(
     let mut w = workers.mine();
     let Worker { search, cons } = &mut *w;
     cons.reset(p.instance.goals[agent], constraints.iter().copied());
-    let q = Query {
-        grid: &p.instance.grid,
-        dist: &p.dist[agent],
-        start: p.instance.starts[agent],
-        goal: p.instance.goals[agent],
-        constraints: cons,
-        cat,
-        w: p.w,
-        budget: Some(budget),
-        effort_cap: effort.cap,
-        backstop: effort.backstop,
-        backstop_penalty: effort.penalty,
-        greed: p.greed,
-    };
-    search.search(&q)
+    search.search(&query(p, agent, cons, cat, effort, budget))
 }
 
 /// Bytes held by the workers' low-level scratch.
@@ -116,6 +128,29 @@ pub struct PhaseParams {
     /// Penalty per conflict of the root's backstop once the root is dense (0: never
     /// switch; see `build_root`).
     pub root_penalty: u32,
+    pub repair: RepairParams,
+}
+
+/// When and how the group repair ([`crate::repair`]) runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RepairParams {
+    /// The most agents replanned together (0: never repair).
+    pub group: usize,
+    /// Pops between two looks at whether the search has stalled (at least 1).
+    pub window: u64,
+    /// The repair searches' penalty per conflict (at least 1).
+    pub penalty: u32,
+}
+
+/// The stall watch: the fewest conflicts of any popped node, overall and when the
+/// current window began, the pop it began at, and its length (the parameter's, doubled
+/// after each repair that removed less than a quarter of its node's conflicts).
+#[derive(Clone, Copy, Debug)]
+struct Stall {
+    best: usize,
+    window_best: usize,
+    from: u64,
+    window: u64,
 }
 
 /// The [`BeforeExpand`] step of PB-ECBS.
@@ -154,9 +189,16 @@ pub struct ParallelBypass {
     /// Conflicts the adoptions of the current round removed (checked against the
     /// recount in debug builds).
     resolved_in_round: usize,
+    repair_params: RepairParams,
+    /// Created at the first repair.
+    repairer: Option<Repair>,
+    /// Nodes popped so far (every `before_expand` call).
+    pops: u64,
+    stall: Stall,
     pub counters: PbFigures,
     pub bypass_time: Duration,
     pub counting_time: Duration,
+    pub repair_time: Duration,
     /// The serial part of `bypass_time`: the acceptance checks.
     pub accept_time: Duration,
 }
@@ -183,9 +225,14 @@ impl ParallelBypass {
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
             resolved_in_round: 0,
+            repair_params: params.repair,
+            repairer: None,
+            pops: 0,
+            stall: Stall { best: usize::MAX, window_best: usize::MAX, from: 0, window: params.repair.window.max(1) },
             counters: PbFigures::default(),
             bypass_time: Duration::ZERO,
             counting_time: Duration::ZERO,
+            repair_time: Duration::ZERO,
             accept_time: Duration::ZERO,
             problem,
         }
@@ -443,13 +490,81 @@ impl ParallelBypass {
     }
 }
 
+impl ParallelBypass {
+    /// Whether the search has stalled, seen from the pops (so on every thread count
+    /// alike): checked at the end of every window of pops ([`RepairParams::window`]), it
+    /// has when the fewest conflicts of any popped node fell over the window by less than
+    /// a quarter of the window's length (or of the conflicts, when they are fewer).
+    fn repair_due(&mut self, conflicts: usize) -> bool {
+        self.stall.best = self.stall.best.min(conflicts);
+        let window = self.stall.window.max(1);
+        if self.repair_params.group == 0 || self.pops < self.stall.from + window {
+            return false;
+        }
+        let need = (window as usize / 4).min(self.stall.window_best / 4).max(1);
+        let stalled = self.stall.window_best.saturating_sub(self.stall.best) < need;
+        self.stall.from = self.pops;
+        self.stall.window_best = self.stall.best;
+        stalled
+    }
+
+    /// Group repair ([`crate::repair`]) of a node the search stalled on; the node's
+    /// conflicts are recounted after it, and the stall watch starts again from them.
+    fn repair(&mut self, node: &mut HlNode, lb_min: u64, ex: &Expander, budget: &Budget) -> Result<(), Stop> {
+        let t0 = Instant::now();
+        // the repair's own tables, copies of the node's paths, count before they are filled
+        let copies = 1 + self.workers.len() as u64;
+        let table = if self.repairer.is_none() { copies * self.cat.cat().bytes() as u64 } else { 0 };
+        budget.check_held(0, || ex.held_bytes() + self.bytes() + node.bytes() + table)?;
+        let (problem, group, threads) = (&self.problem, self.repair_params.group, self.workers.len());
+        let repairer = self.repairer.get_or_insert_with(|| Repair::new(problem.clone(), group, threads, 0));
+        let before = node.conflicts.len();
+        let mut f = crate::repair::RepairFigures::default();
+        // the penalized order from the first expansion
+        let effort = Effort { cap: ex.effort_cap, backstop: Some(0), penalty: self.repair_params.penalty.max(1) };
+        let out = repairer.run(node, lb_min, effort, ex.counters.expanded, budget, &mut f);
+        self.counters.repairs += 1;
+        self.counters.repair_ll_expanded = repairer.ll_counters().expanded;
+        self.counters.repair_groups += f.tried;
+        self.counters.repair_adopted += f.adopted;
+        let t1 = Instant::now();
+        let recount = self.counter.count(&node.paths);
+        debug_assert_eq!(
+            {
+                let mut mine: Vec<_> = node.conflicts.iter().map(|c| (c.a.min(c.b), c.a.max(c.b))).collect();
+                mine.sort_unstable();
+                mine
+            },
+            {
+                let mut all: Vec<_> = recount.iter().map(|c| (c.a.min(c.b), c.a.max(c.b))).collect();
+                all.sort_unstable();
+                all
+            },
+            "the repair's conflict list is not the node's"
+        );
+        node.conflicts = recount;
+        self.counting_time += t1.elapsed();
+        let resolved = before.saturating_sub(node.conflicts.len());
+        self.counters.repair_resolved += resolved as u64;
+        // a repair that did not pay waits twice as long for the next
+        let base = self.repair_params.window.max(1);
+        self.stall.window = if resolved >= (before / 4).max(1) { base } else { self.stall.window.saturating_mul(2) };
+        self.stall.best = node.conflicts.len();
+        self.stall.window_best = self.stall.best;
+        self.stall.from = self.pops;
+        self.repair_time += t0.elapsed();
+        out
+    }
+}
+
 impl BeforeExpand for ParallelBypass {
     fn root(&mut self, ex: &mut Expander, budget: &Budget) -> Option<Result<HlNode, Failure>> {
         Some(self.build_root(ex, budget))
     }
 
     fn bytes(&self) -> u64 {
-        workers_bytes(&self.workers)
+        self.repairer.as_ref().map_or(0, Repair::bytes)
+            + workers_bytes(&self.workers)
             + (self.cat.cat().bytes() + self.view.capacity() * std::mem::size_of::<SharedPath>()) as u64
     }
 
@@ -460,10 +575,12 @@ impl BeforeExpand for ParallelBypass {
         ex: &mut Expander,
         budget: &Budget,
     ) -> Result<(), Stop> {
+        self.pops += 1;
         if node.conflicts.len() < self.alpha {
             return Ok(());
         }
-        if !self.paying {
+        let due = self.repair_due(node.conflicts.len());
+        if !self.paying && !due {
             self.counters.skipped += 1;
             return Ok(());
         }
@@ -471,19 +588,31 @@ impl BeforeExpand for ParallelBypass {
         let (searches, accepted) = (self.counters.searches, self.counters.accepted);
         let threshold = threshold_of(self.problem.w, lb_min);
         let (before, cost_before) = (node.conflicts.len(), node.cost);
-        let result = loop {
-            // the node being worked on is the only one this phase adds to: the rest of
-            // the queue is counted by the loop's own check before the phase
-            if let Err(s) = budget.check_held(0, || ex.held_bytes() + self.bytes() + node.bytes()) {
-                break Err(s);
-            }
-            match self.round(node, threshold, ex, budget) {
-                Ok(0) => break Ok(()),
-                Ok(_) if node.conflicts.is_empty() => break Ok(()),
-                Ok(_) => {}
-                Err(s) => break Err(s),
+        let result = if !self.paying {
+            Ok(())
+        } else {
+            loop {
+                // the node being worked on is the only one this phase adds to: the rest of
+                // the queue is counted by the loop's own check before the phase
+                if let Err(s) = budget.check_held(0, || ex.held_bytes() + self.bytes() + node.bytes()) {
+                    break Err(s);
+                }
+                match self.round(node, threshold, ex, budget) {
+                    Ok(0) => break Ok(()),
+                    Ok(_) if node.conflicts.is_empty() => break Ok(()),
+                    Ok(_) => {}
+                    Err(s) => break Err(s),
+                }
             }
         };
+        if self.pops == 1 {
+            // the watch starts from what the root's phase left
+            self.stall.best = node.conflicts.len();
+            self.stall.window_best = self.stall.best;
+        }
+        let result = result.and_then(|()| {
+            if due && node.conflicts.len() >= self.alpha { self.repair(node, lb_min, ex, budget) } else { Ok(()) }
+        });
         self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
         // The expansion that follows syncs its CATs to this node: copies of this one
         // differ from it in the last round's picks only. The copies count before they

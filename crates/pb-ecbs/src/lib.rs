@@ -41,16 +41,23 @@
 //! default the low-level cap); once its table is dense, its searches take a penalized
 //! backstop (`root_penalty`).
 //!
+//! When the search stalls (the fewest conflicts of the popped nodes stop falling), the
+//! popped node goes through a *group repair* ([`repair`], after MAPF-LNS2): groups of
+//! agents linked by conflicts are replanned one after the other against everybody and
+//! kept together when the group's conflicts fall, within the same bounds as a bypass.
+//!
 //! Every choice is independent of the thread count and of timing, so a run with any
 //! number of threads returns the same solution; `threads = 1` runs the same code on one
 //! thread. See `docs/pb-ecbs.md` for the design, the measurements and the parameters.
 
 pub mod bypass;
 pub mod count;
+pub mod repair;
 pub mod select;
 pub mod solver;
 
 pub use solver::{
-    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP,
-    DEFAULT_ROOT_ORDER, DEFAULT_ROOT_PENALTY, PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
+    DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_REPAIR_GROUP, DEFAULT_REPAIR_PENALTY,
+    DEFAULT_REPAIR_WINDOW, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, DEFAULT_ROOT_ORDER, DEFAULT_ROOT_PENALTY,
+    PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
 };

@@ -3,7 +3,7 @@
 //! as its `BeforeExpand` step, all inside a rayon pool of `threads` threads that the run
 //! owns.
 
-use crate::bypass::{ParallelBypass, PhaseParams};
+use crate::bypass::{ParallelBypass, PhaseParams, RepairParams};
 use ecbs_serial::EcbsConfig;
 use ecbs_serial::ecbs::run_with;
 use ecbs_serial::shell::{self, Shell, Tables};
@@ -39,6 +39,15 @@ pub const DEFAULT_GREED: u32 = 33;
 
 /// The default [`PbConfig::root_penalty`]. See `docs/pb-ecbs.md`, "Dense roots".
 pub const DEFAULT_ROOT_PENALTY: u32 = 8;
+
+/// The default [`PbConfig::repair_group`]. See `docs/pb-ecbs.md`, "Group repair".
+pub const DEFAULT_REPAIR_GROUP: usize = 8;
+
+/// The default [`PbConfig::repair_window`]. See `docs/pb-ecbs.md`, "Group repair".
+pub const DEFAULT_REPAIR_WINDOW: u64 = 64;
+
+/// The default [`PbConfig::repair_penalty`]. See `docs/pb-ecbs.md`, "Group repair".
+pub const DEFAULT_REPAIR_PENALTY: u32 = 64;
 
 /// The order in which the root plans the agents, each against those before it (within
 /// [`PbConfig::root_batch`]'s batches).
@@ -113,6 +122,16 @@ pub struct PbConfig {
     /// (`lowlevel::Query::backstop_penalty`) after a few thousand expansions without a
     /// goal. `0`: never (every root search as serial ECBS's).
     pub root_penalty: u32,
+    /// The most agents the group repair replans together (`0`: never repair). The
+    /// repair runs on the popped node when the search has stalled: see
+    /// `docs/pb-ecbs.md`, "Group repair".
+    pub repair_group: usize,
+    /// Pops between two looks at whether the search has stalled (at least 1): it has
+    /// when the fewest conflicts of any popped node fell by less than a quarter of
+    /// this many (or of the conflicts, when they are fewer) since the last look.
+    pub repair_window: u64,
+    /// What a conflict weighs, in steps, in the repair searches' order (at least 1).
+    pub repair_penalty: u32,
 }
 
 impl Default for PbConfig {
@@ -128,6 +147,9 @@ impl Default for PbConfig {
             min_yield: DEFAULT_MIN_YIELD,
             root_order: DEFAULT_ROOT_ORDER,
             root_penalty: DEFAULT_ROOT_PENALTY,
+            repair_group: DEFAULT_REPAIR_GROUP,
+            repair_window: DEFAULT_REPAIR_WINDOW,
+            repair_penalty: DEFAULT_REPAIR_PENALTY,
         }
     }
 }
@@ -204,6 +226,7 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
         min_yield: c.min_yield,
         root_order: c.root_order,
         root_penalty: c.root_penalty,
+        repair: RepairParams { group: c.repair_group, window: c.repair_window, penalty: c.repair_penalty },
     };
     let mut hook = ParallelBypass::new(problem, params);
     let outcome = run_with(&mut ex, c.ecbs.high_level, budget, stats, &mut hook);
@@ -215,6 +238,8 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
     stats.phase_ms.bypass = Some(ms(hook.bypass_time));
     stats.phase_ms.bypass_accept = Some(ms(hook.accept_time));
     stats.phase_ms.counting = Some(ms(hook.counting_time));
+    stats.phase_ms.repair = (hook.counters.repairs > 0).then(|| ms(hook.repair_time));
+    stats.ll_expanded += hook.counters.repair_ll_expanded;
     stats.pb = Some(hook.counters);
     outcome
 }

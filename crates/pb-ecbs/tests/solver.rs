@@ -186,6 +186,83 @@ fn phases_stop_once_they_stop_paying() {
     assert!(runs > 0 && skipped > 0, "no run skipped a phase ({runs} runs, {skipped} skips)");
 }
 
+/// The group repair, forced on every node whose search did not remove a conflict since
+/// the node before (`repair_window = 1`), with groups of 1, 2 and 8: every plan is valid
+/// and within the bound, the result is the same on 1 and 2 threads, and it solves what
+/// the search without repair solves (or nearly: a repaired node leads the search
+/// elsewhere). Some runs repair and adopt groups; the debug build also checks each
+/// repair's conflict list against a recount.
+#[test]
+fn a_stalled_search_is_repaired_within_the_bound_on_every_thread_count() {
+    let mut runner = TestRunner::new(Config { cases: 60, failure_persistence: None, ..Config::default() });
+    // (runs that repaired, groups adopted, solved without repair only, solved with only)
+    let seen = std::cell::Cell::new((0u64, 0u64, 0u64, 0u64));
+    runner
+        .run(&small_instances(), |inst| {
+            let budget = Budget::unlimited().with_expansions(CAP);
+            for (w, repair_group) in [(1.2, 2), (2.0, 1), (2.0, 8)] {
+                let forced = |threads| PbConfig { repair_group, repair_window: 1, ..config(w, threads) };
+                let one = PbEcbs::new(forced(1)).solve(&inst, &budget);
+                let two = PbEcbs::new(forced(2)).solve(&inst, &budget);
+                prop_assert_eq!(key(&two), key(&one), "w {}, group {}: 2 threads differ from 1", w, repair_group);
+                let off = PbEcbs::new(PbConfig { repair_group: 0, ..config(w, 1) }).solve(&inst, &budget);
+                prop_assert_eq!(off.stats.pb.as_ref().map_or(0, |c| c.repairs), 0);
+                let (mut repaired, mut adopted, mut off_only, mut on_only) = seen.get();
+                if let Some(c) = &one.stats.pb {
+                    repaired += u64::from(c.repairs > 0);
+                    adopted += c.repair_adopted;
+                    prop_assert!(c.repair_adopted <= c.repair_groups, "{:?}", c);
+                    prop_assert_eq!(c.repairs > 0, one.stats.phase_ms.repair.is_some());
+                }
+                match (off.outcome.solution().is_some(), one.outcome.solution().is_some()) {
+                    (true, false) => off_only += 1,
+                    (false, true) => on_only += 1,
+                    _ => {}
+                }
+                seen.set((repaired, adopted, off_only, on_only));
+                if one.outcome.solution().is_some() {
+                    check_solved(&inst, w, &one).map_err(|e| TestCaseError::fail(format!("w {w}: {e}")))?;
+                }
+                prop_assert!(
+                    !matches!(one.outcome, Outcome::Infeasible(_)) || matches!(off.outcome, Outcome::Infeasible(_)),
+                    "infeasible with repair only"
+                );
+            }
+            Ok(())
+        })
+        .unwrap();
+    let (repaired, adopted, off_only, on_only) = seen.get();
+    eprintln!(
+        "{repaired} runs repaired, {adopted} groups adopted; solved without repair only {off_only}, with only {on_only}"
+    );
+    assert!(repaired > 0 && adopted > 0, "no repair ran or adopted a group");
+    assert!(off_only <= 5, "the repair lost {off_only} instances the search alone solves");
+}
+
+/// On instances checked against the exact optimum: with the repair forced, `LB <= OPT`
+/// and `SOC <= w * OPT` hold, and a solvable instance is never called infeasible.
+#[test]
+fn the_repaired_search_keeps_the_bound_against_the_optimum() {
+    let mut runner = TestRunner::new(Config { cases: 40, failure_persistence: None, ..Config::default() });
+    let tiny = test_support::tiny::cases(3..=5, 0.8, 2..=3, false);
+    let repaired = std::cell::Cell::new(0u64);
+    runner
+        .run(&tiny, |case| {
+            let inst = case.instance();
+            let opt = test_support::optimum(&inst).map_err(TestCaseError::fail)?;
+            for w in [1.0, 1.1, 1.5] {
+                let forced = PbConfig { repair_group: 4, repair_window: 1, ..config(w, 2) };
+                let r = PbEcbs::new(forced).solve(&inst, &Budget::unlimited().with_expansions(CAP));
+                repaired.set(repaired.get() + r.stats.pb.as_ref().map_or(0, |c| c.repairs));
+                test_support::check_against_optimum(&inst, w, &r.outcome, r.stats.lb, opt)
+                    .map_err(|e| TestCaseError::fail(format!("w {w}: {e}")))?;
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert!(repaired.get() > 0, "no run repaired");
+}
+
 #[test]
 fn budgets_end_runs_cleanly() {
     let grid = Arc::new(Grid::from_ascii("......\n.@@@@.\n......"));
@@ -279,4 +356,25 @@ fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
     check_solved(&inst, 2.0, &off).unwrap_or_else(|e| panic!("plain root: {e}"));
     assert_eq!(off.stats.pb.as_ref().map(|c| c.root_penalized), Some(0));
     assert_ne!(key(&off), key(&one), "the penalized backstop changed no path");
+}
+
+/// The group repair on a real map, forced to look at every pop (`repair_window = 1`):
+/// the run solves within the bound, repairs and keeps groups, and gives the same result
+/// on 1 and 2 threads (its rounds do not depend on the thread count).
+#[test]
+fn a_forced_repair_on_a_movingai_instance_is_the_same_on_every_thread_count() {
+    let (m, s) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
+    let inst = load_instance(&m, &s, 250).unwrap_or_else(|e| panic!("{e}"));
+    let budget = Budget::unlimited().with_expansions(CAP);
+    let forced = |threads| PbConfig { threads, repair_window: 1, ..PbConfig::default() };
+    let one = PbEcbs::new(forced(1)).solve(&inst, &budget);
+    check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("{e}"));
+    let c = one.stats.pb.as_ref().expect("the search ran");
+    assert!(c.repairs > 0 && c.repair_adopted > 0 && c.repair_resolved > 0, "{c:?}");
+    let two = PbEcbs::new(forced(2)).solve(&inst, &budget);
+    assert_eq!(key(&two), key(&one), "2 threads differ from 1");
+    assert_eq!(
+        two.stats.pb.as_ref().map(|c| (c.repairs, c.repair_groups, c.repair_adopted)),
+        Some((c.repairs, c.repair_groups, c.repair_adopted))
+    );
 }
