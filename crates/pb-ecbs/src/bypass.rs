@@ -610,10 +610,11 @@ impl BeforeExpand for ParallelBypass {
             self.stall.best = node.conflicts.len();
             self.stall.window_best = self.stall.best;
         }
+        // the phase's own (the repair counts its own, `repair_resolved`)
+        self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
         let result = result.and_then(|()| {
             if due && node.conflicts.len() >= self.alpha { self.repair(node, lb_min, ex, budget) } else { Ok(()) }
         });
-        self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
         // The expansion that follows syncs its CATs to this node: copies of this one
         // differ from it in the last round's picks only. The copies count before they
         // are made (at 4000 warehouse agents two of them are about 80 MB, which the
