@@ -46,9 +46,9 @@ struct Candidate {
 
 /// One worker thread's low-level scratch, kept alive for the whole run.
 #[derive(Debug, Default)]
-struct Worker {
-    search: FocalSearch,
-    cons: ConstraintSet,
+pub(crate) struct Worker {
+    pub(crate) search: FocalSearch,
+    pub(crate) cons: ConstraintSet,
 }
 
 /// How hard one search tries (see [`Query`]): the effort cap and the A* backstop.
@@ -98,6 +98,11 @@ fn plan_on_worker(
     let Worker { search, cons } = &mut *w;
     cons.reset(p.instance.goals[agent], constraints.iter().copied());
     search.search(&query(p, agent, cons, cat, effort, budget))
+}
+
+/// Low-level expansions of the workers' searches so far.
+fn workers_expanded(workers: &PerThread<Worker>) -> u64 {
+    workers.each().map(|w| w.search.counters.expanded).sum()
 }
 
 /// Bytes held by the workers' low-level scratch.
@@ -518,15 +523,16 @@ impl ParallelBypass {
         budget.check_held(0, || ex.held_bytes() + self.bytes() + node.bytes() + table)?;
         let (problem, group, threads) = (&self.problem, self.repair_params.group, self.workers.len());
         let repairer = self.repairer.get_or_insert_with(|| Repair::new(problem.clone(), group, threads, 0));
+        let expanded_before = workers_expanded(&self.workers);
         let before = node.conflicts.len();
-        let mut f = crate::repair::RepairFigures::default();
         // the penalized order from the first expansion
         let effort = Effort { cap: ex.effort_cap, backstop: Some(0), penalty: self.repair_params.penalty.max(1) };
-        let out = repairer.run(node, lb_min, effort, ex.counters.expanded, budget, &mut f);
+        let out = repairer.run(node, lb_min, &self.workers, effort, ex.counters.expanded, budget);
         self.counters.repairs += 1;
-        self.counters.repair_ll_expanded = repairer.ll_counters().expanded;
-        self.counters.repair_groups += f.tried;
-        self.counters.repair_adopted += f.adopted;
+        // the repair's searches run on the phase's scratch
+        self.counters.repair_ll_expanded += workers_expanded(&self.workers) - expanded_before;
+        self.counters.repair_groups = repairer.figures.tried;
+        self.counters.repair_adopted = repairer.figures.adopted;
         let t1 = Instant::now();
         let recount = self.counter.count(&node.paths);
         debug_assert_eq!(
@@ -631,7 +637,7 @@ impl BeforeExpand for ParallelBypass {
         if (adopted as f64) < self.min_yield * tried as f64 {
             self.paying = false;
         }
-        self.counters.bypass_ll_expanded = self.ll_counters().expanded;
+        self.counters.bypass_ll_expanded = self.ll_counters().expanded - self.counters.repair_ll_expanded;
         if self.counters.phases == 1 {
             self.counters.first_phase_searches = self.counters.searches;
             self.counters.first_phase_accepted = self.counters.accepted;

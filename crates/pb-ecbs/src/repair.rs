@@ -28,10 +28,10 @@
 //! crowd the conflict-first order widens over every conflict-free state of the bound.
 //! Any order within the bound keeps the node's `lbs` valid, so `SOC <= w * LB` holds.
 
-use crate::bypass::{Effort, query};
+use crate::bypass::{Effort, Worker, query};
 use ecbs_serial::conflict::{Conflict, conflicts_of};
 use ecbs_serial::{HlNode, Problem, SharedPath};
-use lowlevel::{Cat, ConstraintSet, Failure, FocalSearch, PerThread, threshold_of};
+use lowlevel::{Cat, Failure, PerThread, threshold_of};
 use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Stop};
 use rand_chacha::ChaCha8Rng;
@@ -47,21 +47,12 @@ pub const PATIENCE: u64 = 100;
 /// so that every thread count gives the same run).
 pub const ROUND: usize = 8;
 
-/// What the repair of one node did.
+/// What the repairs of a run did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RepairFigures {
     /// Groups replanned, and how many of them were adopted.
     pub tried: u64,
     pub adopted: u64,
-}
-
-/// One thread's scratch: its search, and its own copy of the table (the node's paths as
-/// they were when the round began).
-#[derive(Debug)]
-struct Worker {
-    search: FocalSearch,
-    cons: ConstraintSet,
-    cat: Cat,
 }
 
 /// Group repair's scratch, kept for the run.
@@ -71,52 +62,43 @@ pub struct Repair {
     group: usize,
     /// The node's paths as the commits leave them.
     cat: Cat,
-    workers: PerThread<Worker>,
+    /// Each thread's copy of the table: the node's paths as the current round began.
+    /// The searches run on the phase's per-thread scratch (`bypass::Worker`).
+    cats: PerThread<Cat>,
     rng: ChaCha8Rng,
     /// `partners[a]`: the agents in conflict with `a` (rebuilt from the node's list).
     partners: Vec<Vec<u32>>,
     /// `mark[a]`: 1 + the index of `a`'s group in the current round, or 0.
     mark: Vec<u32>,
+    /// Totals over every repair of the run.
+    pub figures: RepairFigures,
 }
 
 impl Repair {
-    /// The scratch for `problem`, with one worker per thread of the pool it will run in.
+    /// The scratch for `problem`, with a table per thread of the pool it will run in.
     pub fn new(problem: Arc<Problem>, group: usize, threads: usize, seed: u64) -> Repair {
         let n = problem.agents();
         let cells = problem.instance.grid.num_cells();
         Repair {
             group: group.max(1),
             cat: Cat::new(cells),
-            workers: PerThread::new(threads, || Worker {
-                search: FocalSearch::new(),
-                cons: ConstraintSet::default(),
-                cat: Cat::new(cells),
-            }),
+            cats: PerThread::new(threads, || Cat::new(cells)),
             rng: ChaCha8Rng::seed_from_u64(seed),
             partners: vec![Vec::new(); n],
             mark: vec![0; n],
+            figures: RepairFigures::default(),
             problem,
         }
     }
 
-    /// Low-level work of the repair's searches.
-    pub fn ll_counters(&self) -> lowlevel::Counters {
-        let mut total = lowlevel::Counters::default();
-        for w in self.workers.each() {
-            total.expanded += w.search.counters.expanded;
-            total.generated += w.search.counters.generated;
-        }
-        total
-    }
-
-    /// Bytes held by the scratch: the tables and the searches.
+    /// Bytes held by the scratch: the tables.
     pub fn bytes(&self) -> u64 {
-        let workers: usize = self.workers.each().map(|w| w.cat.bytes() + w.search.bytes()).sum();
-        (self.cat.bytes() + workers) as u64
+        let copies: usize = self.cats.each().map(|c| c.bytes()).sum();
+        (self.cat.bytes() + copies) as u64
     }
 
     /// Repairs `node` until it is conflict-free, [`PATIENCE`] groups in a row were not
-    /// adopted, or the budget says stop; adds what it did to `figures` either way. The
+    /// adopted, or the budget says stop; adds what it did to [`Repair::figures`]. The
     /// node stays valid either way: its paths, cost and conflicts agree (a stop inside a
     /// round adopts nothing of it).
     /// `effort` is the repair searches' (the penalized order from the first expansion);
@@ -124,8 +106,8 @@ impl Repair {
     /// group, with the search's `expanded` count.
     ///
     /// A round picks up to [`ROUND`] groups with disjoint agents and replans them in
-    /// parallel, each on a worker against that worker's copy of the table as the round
-    /// found it; then, in pick order, each group's new paths are put in and its
+    /// parallel, each on a pool thread (its search on `workers`, the phase's scratch)
+    /// against that thread's copy of the table as the round found it; then, in pick order, each group's new paths are put in and its
     /// conflicts counted exactly against the paths as the groups committed before it
     /// left them, and kept if they are fewer than before (and the bounds hold), else
     /// taken out again. The copies then take the kept groups' paths.
@@ -133,18 +115,18 @@ impl Repair {
         &mut self,
         node: &mut HlNode,
         lb_min: u64,
+        workers: &PerThread<Worker>,
         effort: Effort,
         expanded: u64,
         budget: &Budget,
-        figures: &mut RepairFigures,
     ) -> Result<(), Stop> {
         let threshold = threshold_of(self.problem.w, lb_min);
         self.cat.clear();
         for path in &node.paths {
             self.cat.add_path(path);
         }
-        for mut w in self.workers.each() {
-            w.cat.clone_from(&self.cat);
+        for mut copy in self.cats.each() {
+            copy.clone_from(&self.cat);
         }
         let mut misses = 0u64;
         loop {
@@ -153,25 +135,25 @@ impl Repair {
             }
             budget.check_time()?;
             let groups = self.pick_round(node);
-            let (p, workers, shared) = (&*self.problem, &self.workers, &*node);
+            let (p, cats, shared) = (&*self.problem, &self.cats, &*node);
             let planned: Vec<Result<Option<Vec<Vec<Cell>>>, Stop>> = groups
                 .par_iter()
                 .with_max_len(1)
-                .map(|members| plan_group(&mut workers.mine(), p, shared, members, effort, budget))
+                .map(|members| plan_group(&mut workers.mine(), &mut cats.mine(), p, shared, members, effort, budget))
                 .collect();
             if let Some(Err(s)) = planned.iter().find(|r| r.is_err()) {
                 self.clear_marks(&groups);
                 return Err(*s);
             }
-            let mut kept: Vec<(u32, SharedPath, SharedPath)> = Vec::new();
+            let mut kept: Vec<(SharedPath, SharedPath)> = Vec::new();
             for (g, (members, paths)) in groups.iter().zip(planned).enumerate() {
-                figures.tried += 1;
+                self.figures.tried += 1;
                 let adopted = match paths {
                     Ok(Some(paths)) => self.commit(node, g as u32 + 1, members, paths, threshold, &mut kept),
                     _ => false,
                 };
                 if adopted {
-                    figures.adopted += 1;
+                    self.figures.adopted += 1;
                     misses = 0;
                 } else {
                     misses += 1;
@@ -179,10 +161,10 @@ impl Repair {
             }
             self.clear_marks(&groups);
             if !kept.is_empty() {
-                for mut w in self.workers.each() {
-                    for (_, old, new) in &kept {
-                        w.cat.remove_path(old);
-                        w.cat.add_path(new);
+                for mut copy in self.cats.each() {
+                    for (old, new) in &kept {
+                        copy.remove_path(old);
+                        copy.add_path(new);
                     }
                 }
                 budget.progress(|q| q.search(expanded, node.conflicts.len(), lb_min));
@@ -205,7 +187,7 @@ impl Repair {
         members: &[u32],
         paths: Vec<Vec<Cell>>,
         threshold: u64,
-        kept: &mut Vec<(u32, SharedPath, SharedPath)>,
+        kept: &mut Vec<(SharedPath, SharedPath)>,
     ) -> bool {
         let cost_of = |path: &[Cell]| path.len() as u64 - 1;
         let old_cost: u64 = members.iter().map(|&a| cost_of(&node.paths[a as usize])).sum();
@@ -229,7 +211,7 @@ impl Repair {
             node.conflicts.retain(|c| mark[c.a as usize] != gid && mark[c.b as usize] != gid);
             node.conflicts.extend(new_conflicts);
             node.cost = cost;
-            kept.extend(members.iter().zip(old).map(|(&a, o)| (a, o, node.paths[a as usize].clone())));
+            kept.extend(members.iter().zip(old).map(|(&a, o)| (o, node.paths[a as usize].clone())));
             true
         } else {
             for (&a, path) in members.iter().zip(old) {
@@ -313,19 +295,20 @@ impl Repair {
     }
 }
 
-/// Replans `members` one after the other in their order on `worker`, each against the
-/// worker's table (the node's paths as the round found them, with the members replanned
-/// before it): their new paths, or `None` when a search finds none within the agent's
-/// own bound `floor(w * lbs[a])`. The table is given back as it was.
+/// Replans `members` one after the other in their order on `worker`, each against `cat`
+/// (the node's paths as the round found them, with the members replanned before it):
+/// their new paths, or `None` when a search finds none within the agent's own bound
+/// `floor(w * lbs[a])`. `cat` is given back as it was.
 fn plan_group(
     worker: &mut Worker,
+    cat: &mut Cat,
     p: &Problem,
     node: &HlNode,
     members: &[u32],
     effort: Effort,
     budget: &Budget,
 ) -> Result<Option<Vec<Vec<Cell>>>, Stop> {
-    let Worker { search, cons, cat } = worker;
+    let Worker { search, cons } = worker;
     for &a in members {
         cat.remove_path(&node.paths[a as usize]);
     }

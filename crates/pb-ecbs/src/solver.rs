@@ -239,7 +239,6 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
     stats.phase_ms.bypass_accept = Some(ms(hook.accept_time));
     stats.phase_ms.counting = Some(ms(hook.counting_time));
     stats.phase_ms.repair = (hook.counters.repairs > 0).then(|| ms(hook.repair_time));
-    stats.ll_expanded += hook.counters.repair_ll_expanded;
     stats.pb = Some(hook.counters);
     outcome
 }
