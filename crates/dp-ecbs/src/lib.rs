@@ -12,7 +12,7 @@ mod portfolio;
 mod worker;
 
 use ecbs_serial::shell::{self, Shell};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, HighLevel};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, HighLevel, Reasoning};
 use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +40,9 @@ pub enum Distribution {
     /// solution), and whichever thread first pops a conflict-free node within its bound
     /// ends the run. Thread 0's search is serial ECBS's; its pace is not when the threads
     /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
+    /// The odd threads add [`DpConfig::helper_reasoning`] to the configuration's
+    /// reasoning, so on maps where the symmetry reasonings pay (corridors) one tree has
+    /// them and on maps where they cost (rooms) another does not.
     /// (Not one of the paper's rules; it runs as a solver of its own, `portfolio`.)
     #[default]
     Portfolio,
@@ -82,6 +85,15 @@ impl Distribution {
         match (self, configured) {
             (Distribution::Mixed, HighLevel::Focal) if me % 2 == 1 => HighLevel::Ees,
             (Distribution::Mixed, HighLevel::Ees) if me % 2 == 1 => HighLevel::Focal,
+            _ => configured,
+        }
+    }
+
+    /// The reasoning thread `me` splits with under this rule, given the configuration's
+    /// and [`DpConfig::helper_reasoning`]: the portfolio's odd threads add the helper's.
+    pub fn reasoning(self, me: usize, configured: Reasoning, helper: Reasoning) -> Reasoning {
+        match self {
+            Distribution::Portfolio if me % 2 == 1 => configured.or(helper),
             _ => configured,
         }
     }
@@ -221,11 +233,27 @@ pub struct DpConfig {
     /// The seed of [`Distribution::Random`] (each thread draws from its own generator,
     /// seeded from this and its index); the other rules do not use it.
     pub seed: u64,
+    /// The symmetry reasonings the portfolio's odd threads split with besides
+    /// `ecbs.reasoning` ([`Distribution::reasoning`]; the other rules do not use it).
+    /// Default: all three ([`DEFAULT_HELPER_REASONING`]).
+    pub helper_reasoning: Reasoning,
 }
+
+/// The portfolio's odd threads split with every symmetry reasoning. On maze-32-32-4 they
+/// pay, and elsewhere they can cost (docs/experiment-results.md, "portfolio-reasoning"
+/// and "maze-reasoning"). With a tree of each kind the portfolio gets the faster of
+/// the two.
+pub const DEFAULT_HELPER_REASONING: Reasoning = Reasoning::ALL;
 
 impl Default for DpConfig {
     fn default() -> Self {
-        DpConfig { ecbs: EcbsConfig::default(), threads: 2, distribution: Distribution::default(), seed: 0 }
+        DpConfig {
+            ecbs: EcbsConfig::default(),
+            threads: 2,
+            distribution: Distribution::default(),
+            seed: 0,
+            helper_reasoning: DEFAULT_HELPER_REASONING,
+        }
     }
 }
 
@@ -262,7 +290,7 @@ impl Solver for DpEcbs {
         shell.solve(instance, budget, |tables, stats| {
             let problem = tables.build(stats);
             match cfg.distribution {
-                rule if rule.is_portfolio() => portfolio::search(&problem, &cfg.ecbs, rule, threads, budget, stats),
+                rule if rule.is_portfolio() => portfolio::search(&problem, cfg, rule, threads, budget, stats),
                 rule => worker::search(&problem, cfg, rule, budget, stats),
             }
         })
@@ -308,6 +336,24 @@ mod tests {
             assert!(!seeds.contains(&seed), "helper {me} repeats seed {seed}");
             seeds.push(seed);
         }
+    }
+
+    #[test]
+    fn the_portfolios_odd_threads_add_the_helpers_reasoning() {
+        let none = Reasoning::default();
+        let target = Reasoning { target: true, ..none };
+        let corridor = Reasoning { corridor: true, ..none };
+        let p = Distribution::Portfolio;
+        let threads: Vec<_> = (0..5).map(|me| p.reasoning(me, target, corridor)).collect();
+        let both = Reasoning { target: true, corridor: true, rectangle: false };
+        assert_eq!(threads, [target, both, target, both, target]);
+        assert_eq!(p.reasoning(1, none, none), none, "no helper reasoning: the plain portfolio");
+        assert_eq!(p.reasoning(3, none, Reasoning::ALL), Reasoning::ALL);
+        let rules = [Distribution::Random, Distribution::Deterministic, Distribution::Leader, Distribution::Mixed];
+        for rule in rules {
+            assert!((0..5).all(|me| rule.reasoning(me, target, Reasoning::ALL) == target), "{rule:?}");
+        }
+        assert_eq!(DpConfig::default().helper_reasoning, DEFAULT_HELPER_REASONING);
     }
 
     #[test]

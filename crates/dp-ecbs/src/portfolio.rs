@@ -14,10 +14,10 @@
 //!
 //! On one thread this is serial ECBS exactly.
 
-use crate::{Distribution, RootFigures, on_threads, record_threads};
+use crate::{Distribution, DpConfig, RootFigures, on_threads, record_threads};
 use ecbs_serial::ecbs::run_with;
 use ecbs_serial::shell;
-use ecbs_serial::{BeforeExpand, EcbsConfig, Expander, HlNode, Problem};
+use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem};
 use lowlevel::Failure;
 use mapf_core::{Budget, Limit, Outcome, Stats, Stop, ThreadStats};
 use parking_lot::{Condvar, Mutex};
@@ -150,17 +150,19 @@ impl BeforeExpand for Entrant<'_> {
 /// returns the outcome of the first thread to end.
 pub fn search(
     problem: &Arc<Problem>,
-    config: &EcbsConfig,
+    dp: &DpConfig,
     rule: Distribution,
     threads: usize,
     budget: &Budget,
     stats: &mut Stats,
 ) -> Outcome {
+    let config = &dp.ecbs;
     let race = Race { threads, ..Race::default() };
     let mut expanders: Vec<Expander> = (0..threads)
         .map(|i| {
             let mut ex = shell::expander(problem.clone(), config);
             ex.choice = rule.choice(i, config.choice);
+            ex.reasoning = rule.reasoning(i, config.reasoning, dp.helper_reasoning);
             ex
         })
         .collect();

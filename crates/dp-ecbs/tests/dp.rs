@@ -13,7 +13,13 @@ use test_support::reference::ExactSolver;
 use test_support::tiny::{generated, tiny_generated};
 
 fn dp(threads: usize, distribution: Distribution, seed: u64, w: f64) -> DpEcbs {
-    DpEcbs::new(DpConfig { ecbs: EcbsConfig { w, ..EcbsConfig::default() }, threads, distribution, seed })
+    DpEcbs::new(DpConfig {
+        ecbs: EcbsConfig { w, ..EcbsConfig::default() },
+        threads,
+        distribution,
+        seed,
+        ..DpConfig::default()
+    })
 }
 
 /// Checks a report: a solution is valid and within its own bound.

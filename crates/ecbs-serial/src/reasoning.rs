@@ -56,6 +56,20 @@ pub struct Reasoning {
     pub rectangle: bool,
 }
 
+impl Reasoning {
+    /// Every reasoning on.
+    pub const ALL: Reasoning = Reasoning { target: true, corridor: true, rectangle: true };
+
+    /// The reasonings on in either.
+    pub fn or(self, other: Reasoning) -> Reasoning {
+        Reasoning {
+            target: self.target || other.target,
+            corridor: self.corridor || other.corridor,
+            rectangle: self.rectangle || other.rectangle,
+        }
+    }
+}
+
 /// The target split of `conflict` among `paths` (agent `x` goes to `goals[x]`), or `None`
 /// when neither agent rests on the conflict's cell from the conflict's time or earlier.
 /// The first branch is the crossing agent's, the second the resting agent's, as in

@@ -63,7 +63,7 @@ fn pb(threads: usize) -> Box<dyn Solver> {
 }
 
 fn dp(threads: usize, distribution: Distribution) -> Box<dyn Solver> {
-    Box::new(DpEcbs::new(DpConfig { ecbs: EcbsConfig::default(), threads, distribution, seed: 0 }))
+    Box::new(DpEcbs::new(DpConfig { threads, distribution, ..DpConfig::default() }))
 }
 
 fn ecbs(w: f64, bypass: bool) -> Box<dyn Solver> {
@@ -98,7 +98,12 @@ fn solvers() -> Vec<Entry> {
         }),
         Entry::parallel("dp-eecbs-t2", 2.0, || {
             let ecbs = EcbsConfig { high_level: HighLevel::Ees, ..EcbsConfig::default() };
-            Box::new(DpEcbs::new(DpConfig { ecbs, threads: 2, distribution: Distribution::Portfolio, seed: 0 }))
+            Box::new(DpEcbs::new(DpConfig {
+                ecbs,
+                threads: 2,
+                distribution: Distribution::Portfolio,
+                ..DpConfig::default()
+            }))
         }),
         Entry::all("pb-eecbs-t2", 2.0, || {
             let mut config = PbConfig { threads: 2, alpha: 1, ..PbConfig::default() };

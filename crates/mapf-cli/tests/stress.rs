@@ -29,7 +29,7 @@
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
-use ecbs_serial::{Ecbs, EcbsConfig, Expander, Problem};
+use ecbs_serial::{Ecbs, EcbsConfig, Expander, Problem, Reasoning};
 use mapf_core::generate::{random_instance, random_map};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Limit, Outcome, SolveReport, Solver};
@@ -112,6 +112,11 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
         threads: 1 + below(rng, 8) as usize,
         distribution: Distribution::ALL[below(rng, Distribution::ALL.len() as u64) as usize],
         seed: rng.next_u64(),
+        helper_reasoning: Reasoning {
+            target: below(rng, 2) == 0,
+            corridor: below(rng, 2) == 0,
+            rectangle: below(rng, 2) == 0,
+        },
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];
     let pb = PbConfig {

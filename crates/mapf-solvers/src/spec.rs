@@ -123,17 +123,17 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_greed: Option<u32>,
 
-    /// Split a conflict with a resting agent by its arrival time and a range (docs/design.md 2.6) [default: off]
+    /// Split a conflict with a resting agent by its arrival time and a range (docs/design.md 2.6) [default: off, but on DP-ECBS's odd portfolio threads]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_reasoning: Option<bool>,
 
-    /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off]
+    /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off, but on DP-ECBS's odd portfolio threads]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_reasoning: Option<bool>,
 
-    /// Split a conflict of two agents crossing a rectangle at right angles by a barrier on each (docs/design.md 2.8) [default: off]
+    /// Split a conflict of two agents crossing a rectangle at right angles by a barrier on each (docs/design.md 2.8) [default: off, but on DP-ECBS's odd portfolio threads]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
@@ -427,6 +427,12 @@ impl SolverSpec {
                 threads,
                 distribution: self.distribution.unwrap_or_default(),
                 seed: self.seed,
+                // the portfolio's helpers split with the reasonings not turned off
+                helper_reasoning: Reasoning {
+                    target: self.target_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.target),
+                    corridor: self.corridor_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.corridor),
+                    rectangle: self.rectangle_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.rectangle),
+                },
             })),
             Algo::PbEcbs | Algo::PbEecbs => Box::new(PbEcbs::new(PbConfig {
                 ecbs,

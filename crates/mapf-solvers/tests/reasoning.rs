@@ -297,6 +297,50 @@ fn target_and_corridor_reasoning_keep_the_bounds() {
     check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0, 0));
 }
 
+/// DP-ECBS's default portfolio on 2 and 3 threads (no reasoning flag given: the odd
+/// threads split with all three reasonings, thread 0 with none) on the maps with
+/// corridors: every plan valid and within the bounds against the exact optimum, no
+/// solvable case `Infeasible`, the helpers' splits fire, and a single thread (serial
+/// ECBS's search) makes none.
+#[test]
+fn the_portfolio_helpers_reasoning_keeps_the_bounds() {
+    #[derive(Debug, Default)]
+    struct Tally {
+        runs: u64,
+        solved: u64,
+        reasoning_splits: u64,
+        one_thread_reasoning_splits: u64,
+    }
+    let split_count = |s: &Stats| s.target_splits + s.corridor_splits + s.rectangle_splits;
+    let tally = RefCell::new(Tally::default());
+    let result = runner(120).run(&built_cases(), |case| {
+        let inst = case.instance();
+        let opt = test_support::optimum(&inst).or_else(fail)?;
+        let cap = if opt.is_some() { CAP } else { SMALL_CAP };
+        for w in WS {
+            for threads in [1, 2, 3] {
+                let spec = SolverSpec { algo: Algo::DpEcbs, w, threads: Some(threads), ..SolverSpec::default() };
+                let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(cap));
+                check(&inst, &format!("dp-ecbs, {threads} threads"), w, &r.outcome, r.stats.lb, opt)?;
+                let mut t = tally.borrow_mut();
+                if threads == 1 {
+                    t.one_thread_reasoning_splits += split_count(&r.stats);
+                } else {
+                    t.runs += 1;
+                    t.solved += u64::from(r.outcome.solution().is_some());
+                    t.reasoning_splits += split_count(&r.stats);
+                }
+            }
+        }
+        Ok(())
+    });
+    let t = tally.into_inner();
+    test_support::settle("the portfolio's reasoning helpers, built maps", &t, result);
+    assert!(t.solved * 10 >= t.runs * 7, "the portfolio solves most runs: {t:?}");
+    assert!(t.reasoning_splits >= 50, "the helpers' reasoning fired {} times: {t:?}", t.reasoning_splits);
+    assert_eq!(t.one_thread_reasoning_splits, 0, "one thread is serial ECBS's plain split: {t:?}");
+}
+
 /// Serial ECBS on `inst` with the reasoning off and with `reasoning`, each plan checked
 /// against its own LB: the stats of both. With the reasoning on it must solve; off, it
 /// may hit [`CAP`] with `w = 1`.

@@ -833,6 +833,7 @@ alpha = 4
                 "pb-shanghai-root",
                 "pb-warehouse",
                 "portfolio-mix",
+                "portfolio-reasoning",
                 "rectangle-reasoning",
                 "symmetry-peers",
                 "target-reasoning",
