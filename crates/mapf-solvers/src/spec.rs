@@ -123,17 +123,17 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ll_greed: Option<u32>,
 
-    /// Split a conflict with a resting agent by its arrival time and a range (docs/design.md 2.6) [default: off, but on DP-ECBS's odd portfolio threads]
+    /// Split a conflict with a resting agent by its arrival time and a range (docs/design.md 2.6) [default: off; odd DP-ECBS threads: on]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_reasoning: Option<bool>,
 
-    /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off, but on DP-ECBS's odd portfolio threads]
+    /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off; odd DP-ECBS threads: on]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_reasoning: Option<bool>,
 
-    /// Split a conflict of two agents crossing a rectangle at right angles by a barrier on each (docs/design.md 2.8) [default: off, but on DP-ECBS's odd portfolio threads]
+    /// Split two agents crossing a rectangle at right angles by a barrier on each (docs/design.md 2.8) [default: off; odd DP-ECBS threads: on]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
