@@ -13,7 +13,7 @@ use crate::repair::Repair;
 use crate::select::Selector;
 use crate::solver::RootOrder;
 use ecbs_serial::bypass::{self, Admission};
-use ecbs_serial::conflict::{conflicts_of, first_conflict};
+use ecbs_serial::conflict::{conflicts_of, first_conflict, keep_earliest};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
 use lowlevel::{
     Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches,
@@ -533,22 +533,15 @@ impl ParallelBypass {
         self.counters.repair_ll_expanded += workers_expanded(&self.workers) - expanded_before;
         self.counters.repair_groups = repairer.figures.tried;
         self.counters.repair_adopted = repairer.figures.adopted;
+        // The repair keeps the node's list exact (one earliest conflict per pair); it is
+        // put in the order a count gives, on which the seeded split choices depend.
         let t1 = Instant::now();
-        let recount = self.counter.count(&node.paths);
+        node.conflicts = keep_earliest(std::mem::take(&mut node.conflicts));
         debug_assert_eq!(
-            {
-                let mut mine: Vec<_> = node.conflicts.iter().map(|c| (c.a.min(c.b), c.a.max(c.b))).collect();
-                mine.sort_unstable();
-                mine
-            },
-            {
-                let mut all: Vec<_> = recount.iter().map(|c| (c.a.min(c.b), c.a.max(c.b))).collect();
-                all.sort_unstable();
-                all
-            },
+            node.conflicts,
+            self.counter.count(&node.paths),
             "the repair's conflict list is not the node's"
         );
-        node.conflicts = recount;
         self.counting_time += t1.elapsed();
         let resolved = before.saturating_sub(node.conflicts.len());
         self.counters.repair_resolved += resolved as u64;
