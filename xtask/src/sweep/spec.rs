@@ -837,6 +837,7 @@ alpha = 4
                 "rectangle-reasoning",
                 "symmetry-peers",
                 "target-reasoning",
+                "tight-maps",
                 "tight-random",
                 "warehouse-scale"
             ]
