@@ -156,6 +156,15 @@ fn a_quick_sweep_runs_resumes_shards_and_reports() {
     assert!(err.contains(&format!("0 runs done, {total} skipped")), "{err}");
     assert_eq!(records(&out.join("runs.jsonl")).len(), total);
 
+    // --again runs the selected tasks once more; the report counts the latest of each
+    let again = run(&[base.as_slice(), &["--again", "--solver", "ecbs"]].concat(), &[]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains(&format!("{instances} runs done, 0 skipped")), "{err}");
+    assert!(err.contains(&format!("report of {instances} of {instances} runs")), "{err}");
+    let with_again = records(&out.join("runs.jsonl"));
+    assert_eq!(with_again.len(), total + instances);
+    assert!(with_again[total..].iter().all(|r| r["solver"] == "ecbs"));
+
     // two shards, one from --shard and one from a Slurm array's environment, merged,
     // give the same runs as the whole sweep
     let sharded = dir.join("sharded");
@@ -227,4 +236,24 @@ fn a_watched_run_ends_with_its_parent() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     };
     assert_eq!(status.code(), Some(70), "{status}");
+}
+
+/// `sweep list` into a reader that has gone (`cargo xtask sweep list | head`) ends
+/// quietly with status 0 instead of an error about the pipe.
+#[test]
+fn a_listing_into_a_closed_pipe_ends_quietly() {
+    for args in [&["sweep", "list"][..], &["sweep", "list", "city"][..]] {
+        let mut child = xtask()
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // the read end closes before the listing's first line is written
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {:?} {err}", out.status);
+        assert!(err.is_empty(), "{args:?}: {err}");
+    }
 }

@@ -72,6 +72,11 @@ struct RunArgs {
     /// Print what would run and exit.
     #[arg(long)]
     dry_run: bool,
+    /// Run the selected tasks again even where they are recorded (a run disturbed by other
+    /// work on the machine, say); the new records are added, and the latest record of
+    /// each task is the one that counts.
+    #[arg(long)]
+    again: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -88,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
         SweepCommand::List { experiment: None } => {
             let mut out = std::io::stdout().lock();
             for (name, e) in shipped()? {
-                writeln!(out, "{name:16} {:5} runs  {}", e.tasks().len(), e.description)?;
+                listed(writeln!(out, "{name:16} {:5} runs  {}", e.tasks().len(), e.description))?;
             }
             Ok(())
         }
@@ -96,10 +101,19 @@ pub fn run(args: Args) -> Result<()> {
             let e = Experiment::read(&experiment_path(&name)?)?;
             let mut out = std::io::stdout().lock();
             for t in e.tasks() {
-                writeln!(out, "{:6} {}", t.index, t.id)?;
+                listed(writeln!(out, "{:6} {}", t.index, t.id))?;
             }
             Ok(())
         }
+    }
+}
+
+/// A listing's line written; a reader that has gone (`sweep list | head`) ends the
+/// listing quietly.
+fn listed(written: std::io::Result<()>) -> Result<()> {
+    match written {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        other => Ok(other?),
     }
 }
 
@@ -169,7 +183,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         out.display()
     );
     if a.dry_run {
-        let records = run::read_dir_records(&out)?;
+        let records = if a.again { Vec::new() } else { run::read_dir_records(&out)? };
         let mut out = std::io::stdout().lock();
         for t in run::pending(&experiment, &tasks, shard, &records) {
             writeln!(out, "{:6} {}", t.index, t.id)?;
@@ -181,6 +195,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         bench_dir,
         out_dir: out.clone(),
         machine: crate::child::Environment::probe(&crate::repo_root()),
+        again: a.again,
     };
     let summary = run::run(&experiment, &tasks, shard, &ctx)?;
     eprintln!("{} runs done, {} skipped (already recorded)", summary.ran, summary.skipped);

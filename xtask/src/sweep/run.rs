@@ -74,6 +74,8 @@ pub struct RunContext {
     pub bench_dir: Option<PathBuf>,
     pub out_dir: PathBuf,
     pub machine: Environment,
+    /// Run every selected task, recorded or not (`sweep run --again`).
+    pub again: bool,
 }
 
 /// What `run` did.
@@ -89,7 +91,7 @@ pub struct RunSummary {
 /// `ctx.out_dir`.
 pub fn run(experiment: &Experiment, tasks: &[Task], shard: Shard, ctx: &RunContext) -> Result<RunSummary> {
     std::fs::create_dir_all(&ctx.out_dir).with_context(|| format!("cannot create {}", ctx.out_dir.display()))?;
-    let records = read_dir_records(&ctx.out_dir)?;
+    let records = if ctx.again { Vec::new() } else { read_dir_records(&ctx.out_dir)? };
     let todo = pending(experiment, tasks, shard, &records);
     let in_shard = tasks.iter().filter(|t| shard.contains(t)).count();
     let mut summary = RunSummary { skipped: in_shard - todo.len(), ..RunSummary::default() };
@@ -650,7 +652,13 @@ threads = 2
         let first = record_of(&e, &tasks[0], 1);
         let cut = format!("{}\n{{\"task\": \"pb|cor", serde_json::to_string(&first).unwrap());
         std::fs::write(out_dir.join("runs.jsonl"), cut).unwrap();
-        let ctx = RunContext { exe, bench_dir: None, out_dir: out_dir.clone(), machine: Environment::default() };
+        let ctx = RunContext {
+            exe,
+            bench_dir: None,
+            out_dir: out_dir.clone(),
+            machine: Environment::default(),
+            again: false,
+        };
         let err = run(&e, &tasks, Shard::ALL, &ctx).unwrap_err().to_string();
         assert!(err.starts_with(&format!("{}: stopped from outside (signal 15", tasks[2].id)), "{err}");
         assert!(err.contains("1 runs recorded before it"), "{err}");
