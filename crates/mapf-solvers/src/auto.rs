@@ -9,9 +9,13 @@ use mapf_core::{AutoChoice, Budget, Handoff, Instance, SolveReport, Solver};
 
 /// From this many agents on, an instance is large...
 pub const LARGE_AGENTS: usize = 500;
-/// ...when its agents cover less than this share of the free cells (otherwise it is
-/// dense, however many agents it has).
+/// ...when its agents cover less than this share of the free cells, or its map has at
+/// least [`LARGE_MAP_CELLS`] free cells (otherwise it is dense, however many agents it
+/// has).
 pub const SPARSE_DENSITY: f64 = 0.15;
+/// From this many free cells on, a map is large: many agents on it are PB-ECBS's
+/// instance at any density (the 6000-agent warehouse covers 15.5% of its cells).
+pub const LARGE_MAP_CELLS: usize = 10_000;
 
 /// What `auto` measures, in O(cells + agents).
 #[derive(Clone, Debug, PartialEq)]
@@ -40,22 +44,28 @@ pub struct Pick {
     pub reason: String,
 }
 
-/// The rule: PB-ECBS for many agents at low density, else DP-ECBS's portfolio, which on
-/// one thread is serial ECBS itself.
+/// The rule: PB-ECBS for many agents at low density or on a large map, else DP-ECBS's
+/// portfolio, which on one thread is serial ECBS itself.
 pub fn pick(f: &Features, threads: usize) -> Pick {
-    let (n, d) = (f.agents, f.density);
+    let (n, d, cells) = (f.agents, f.density, f.free_cells);
     if n >= LARGE_AGENTS && d < SPARSE_DENSITY {
         let reason = format!(
-            "{n} agents (>= {LARGE_AGENTS}) on {} free cells, density {d:.3} < {SPARSE_DENSITY}: many weakly \
-             interacting agents",
-            f.free_cells
+            "{n} agents (>= {LARGE_AGENTS}) on {cells} free cells, density {d:.3} < {SPARSE_DENSITY}: many weakly \
+             interacting agents"
+        );
+        return Pick { algo: Algo::PbEcbs, threads, reason };
+    }
+    if n >= LARGE_AGENTS && cells >= LARGE_MAP_CELLS {
+        let reason = format!(
+            "{n} agents (>= {LARGE_AGENTS}) on {cells} free cells (>= {LARGE_MAP_CELLS}), density {d:.3}: many \
+             agents on a large map"
         );
         return Pick { algo: Algo::PbEcbs, threads, reason };
     }
     let why = if n < LARGE_AGENTS {
         format!("{n} agents (< {LARGE_AGENTS})")
     } else {
-        format!("density {d:.3} (>= {SPARSE_DENSITY}) with {n} agents")
+        format!("density {d:.3} (>= {SPARSE_DENSITY}) with {n} agents on {cells} free cells (< {LARGE_MAP_CELLS})")
     };
     if threads == 1 {
         return Pick { algo: Algo::Ecbs, threads, reason: format!("{why} on one thread") };
@@ -135,6 +145,16 @@ mod tests {
         let p = pick(&features(1000, 3600), 2);
         assert!(p.reason.contains("density 0.278"), "{}", p.reason);
         assert_eq!(p.threads, 2);
+        // many agents at any density on a large map: the warehouse at 6000-10,000 agents
+        for n in [6000, 8000, 10_000] {
+            let p = pick(&features(n, 38_756), 2);
+            assert_eq!(p.algo, Algo::PbEcbs, "{n}: {}", p.reason);
+            assert!(p.reason.contains("large map"), "{}", p.reason);
+        }
+        // the edges of each part of the rule
+        assert_eq!(pick(&features(499, 38_756), 2).algo, Algo::DpEcbs);
+        assert_eq!(pick(&features(2000, LARGE_MAP_CELLS), 2).algo, Algo::PbEcbs);
+        assert_eq!(pick(&features(2000, LARGE_MAP_CELLS - 1), 2).algo, Algo::DpEcbs);
     }
 
     #[test]
