@@ -183,7 +183,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         out.display()
     );
     if a.dry_run {
-        let records = if a.again { Vec::new() } else { run::read_dir_records(&out)? };
+        let records = run::done_records(&out, a.again)?;
         let mut out = std::io::stdout().lock();
         for t in run::pending(&experiment, &tasks, shard, &records) {
             writeln!(out, "{:6} {}", t.index, t.id)?;

@@ -16,6 +16,12 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
+/// The records that make a task count as done for a run into `dir`: every record there,
+/// or none with `again` (`sweep run --again` runs the selected tasks whatever is recorded).
+pub fn done_records(dir: &Path, again: bool) -> Result<Vec<Record>> {
+    if again { Ok(Vec::new()) } else { read_dir_records(dir) }
+}
+
 /// The records of every results file in `dir` (`runs.jsonl` and the shards' files), in
 /// file-name order, then line order.
 pub fn read_dir_records(dir: &Path) -> Result<Vec<Record>> {
@@ -91,7 +97,7 @@ pub struct RunSummary {
 /// `ctx.out_dir`.
 pub fn run(experiment: &Experiment, tasks: &[Task], shard: Shard, ctx: &RunContext) -> Result<RunSummary> {
     std::fs::create_dir_all(&ctx.out_dir).with_context(|| format!("cannot create {}", ctx.out_dir.display()))?;
-    let records = if ctx.again { Vec::new() } else { read_dir_records(&ctx.out_dir)? };
+    let records = done_records(&ctx.out_dir, ctx.again)?;
     let todo = pending(experiment, tasks, shard, &records);
     let in_shard = tasks.iter().filter(|t| shard.contains(t)).count();
     let mut summary = RunSummary { skipped: in_shard - todo.len(), ..RunSummary::default() };
