@@ -12,7 +12,7 @@ mod portfolio;
 mod worker;
 
 use ecbs_serial::shell::{self, Shell};
-use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, HighLevel, Reasoning};
+use ecbs_serial::{ConflictChoice, EcbsConfig, Expander, HighLevel, HlHeuristic, Reasoning};
 use mapf_core::{Budget, HandoffSlot, Instance, SolveReport, Solver, Stats, ThreadStats};
 use serde::{Deserialize, Serialize};
 
@@ -42,7 +42,10 @@ pub enum Distribution {
     /// outnumber the cores, and an expansion cap or memory limit is shared by all trees.
     /// The odd threads add [`DpConfig::helper_reasoning`] to the configuration's
     /// reasoning, so on maps where the symmetry reasonings pay (corridors) one tree has
-    /// them and on maps where they cost (rooms) another does not.
+    /// them and on maps where they cost (rooms) another does not. With
+    /// [`DpConfig::helper_heuristic`] the odd threads add a high-level heuristic too, and
+    /// thread 1 then splits in thread 0's order (the heuristic's cardinal conflicts
+    /// first) instead of a seeded one.
     /// (Not one of the paper's rules; it runs as a solver of its own, `portfolio`.)
     #[default]
     Portfolio,
@@ -94,6 +97,16 @@ impl Distribution {
     pub fn reasoning(self, me: usize, configured: Reasoning, helper: Reasoning) -> Reasoning {
         match self {
             Distribution::Portfolio if me % 2 == 1 => configured.or(helper),
+            _ => configured,
+        }
+    }
+
+    /// The high-level heuristic thread `me` uses under this rule, given the
+    /// configuration's and [`DpConfig::helper_heuristic`]: the portfolio's odd threads
+    /// take the helper's when the configuration has none.
+    pub fn heuristic(self, me: usize, configured: HlHeuristic, helper: HlHeuristic) -> HlHeuristic {
+        match self {
+            Distribution::Portfolio if me % 2 == 1 && configured == HlHeuristic::Zero => helper,
             _ => configured,
         }
     }
@@ -237,6 +250,22 @@ pub struct DpConfig {
     /// `ecbs.reasoning` ([`Distribution::reasoning`]; the other rules do not use it).
     /// Default: all three ([`DEFAULT_HELPER_REASONING`]).
     pub helper_reasoning: Reasoning,
+    /// The high-level heuristic of the portfolio's odd threads when `ecbs.heuristic` is
+    /// [`HlHeuristic::Zero`] ([`Distribution::heuristic`]; the other rules do not use
+    /// it). Default: none; `mapf-solvers` gives DP-EECBS's helpers WDG
+    /// ([`default_helper_heuristic`]).
+    pub helper_heuristic: HlHeuristic,
+}
+
+/// The high-level heuristic of the portfolio's odd threads when none is configured:
+/// WDG with EECBS's high level, the tight-bound solver, where it pays on the maps with
+/// corridors and rooms (docs/experiment-results.md, "tight-maps"); none with ECBS's,
+/// which `auto` picks for small instances at any bound.
+pub fn default_helper_heuristic(high_level: HighLevel) -> HlHeuristic {
+    match high_level {
+        HighLevel::Ees => HlHeuristic::Wdg,
+        HighLevel::Focal => HlHeuristic::Zero,
+    }
 }
 
 /// The portfolio's odd threads split with every symmetry reasoning. On maze-32-32-4 they
@@ -253,6 +282,7 @@ impl Default for DpConfig {
             distribution: Distribution::default(),
             seed: 0,
             helper_reasoning: DEFAULT_HELPER_REASONING,
+            helper_heuristic: HlHeuristic::Zero,
         }
     }
 }
@@ -336,6 +366,18 @@ mod tests {
             assert!(!seeds.contains(&seed), "helper {me} repeats seed {seed}");
             seeds.push(seed);
         }
+    }
+
+    #[test]
+    fn the_portfolios_odd_threads_take_the_helpers_heuristic_when_none_is_configured() {
+        let (p, wdg, zero) = (Distribution::Portfolio, HlHeuristic::Wdg, HlHeuristic::Zero);
+        let threads: Vec<_> = (0..4).map(|me| p.heuristic(me, zero, wdg)).collect();
+        assert_eq!(threads, [zero, wdg, zero, wdg]);
+        assert!((0..4).all(|me| p.heuristic(me, HlHeuristic::Cg, wdg) == HlHeuristic::Cg), "configured: every thread");
+        assert!((0..4).all(|me| Distribution::Mixed.heuristic(me, zero, wdg) == zero));
+        assert_eq!(default_helper_heuristic(HighLevel::Ees), wdg);
+        assert_eq!(default_helper_heuristic(HighLevel::Focal), zero);
+        assert_eq!(DpConfig::default().helper_heuristic, zero);
     }
 
     #[test]

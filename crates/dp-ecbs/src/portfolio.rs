@@ -161,8 +161,12 @@ pub fn search(
     let mut expanders: Vec<Expander> = (0..threads)
         .map(|i| {
             let mut ex = shell::expander(problem.clone(), config);
-            ex.choice = rule.choice(i, config.choice);
             ex.reasoning = rule.reasoning(i, config.reasoning, dp.helper_reasoning);
+            ex.heuristic = rule.heuristic(i, config.heuristic, dp.helper_heuristic);
+            // thread 1 with a heuristic thread 0 lacks splits in thread 0's order (its
+            // cardinal conflicts first): the heuristic alone makes its tree another one
+            ex.choice =
+                if i == 1 && ex.heuristic != config.heuristic { config.choice } else { rule.choice(i, config.choice) };
             ex
         })
         .collect();

@@ -7,6 +7,7 @@
 
 use crate::ees::EesQueue;
 use crate::expand::{Expander, Expansion};
+use crate::heuristic::HlHeuristic;
 use crate::node::{ConflictChoice, HlNode};
 use crate::queue::FocalQueue;
 use crate::reasoning::Reasoning;
@@ -35,6 +36,9 @@ pub struct EcbsConfig {
     pub reasoning: Reasoning,
     /// How the high level picks the next node (default: ECBS's OPEN and FOCAL).
     pub high_level: HighLevel,
+    /// The admissible heuristic added to each node's lower bound (default: none;
+    /// docs/design.md section 2.10).
+    pub heuristic: HlHeuristic,
 }
 
 /// The high level's queue of open nodes: which node the loop ([`run_with`]) expands
@@ -77,6 +81,7 @@ impl Default for EcbsConfig {
             ll_greed: 0,
             reasoning: Reasoning::default(),
             high_level: HighLevel::Focal,
+            heuristic: HlHeuristic::Zero,
         }
     }
 }
@@ -249,11 +254,12 @@ fn search(
     let instance = ex.problem.instance.clone();
     let w = ex.problem.w;
     let t = std::time::Instant::now();
-    let root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
+    let mut root = match hook.root(ex, budget).unwrap_or_else(|| ex.root(budget)) {
         Ok(r) => r,
         Err(Failure::Stopped(s)) => return s.into(),
         Err(Failure::NoPath) => return Outcome::Infeasible(Infeasibility::NoRootPath),
     };
+    ex.evaluate_root(&mut root, budget);
     stats.phase_ms.root = Some(t.elapsed().as_secs_f64() * 1e3);
     stats.root_conflicts = root.conflicts.len() as u64;
     let mut bytes = root.bytes();
@@ -269,6 +275,11 @@ fn search(
         let threshold = threshold_of(w, lb_min);
         let mut node = queue.pop_next(threshold);
         debug_assert!(node.cost <= threshold_of(w, node.lb), "node cost {} over w * lb {}", node.cost, node.lb);
+        if ex.evaluate(&mut node, budget) {
+            // its own heuristic raised its lower bound: back into the queue, in order
+            queue.push_node(node);
+            continue;
+        }
         bytes -= node.freed_bytes();
         budget.progress(|p| p.search(ex.counters.expanded, node.conflicts.len(), lb_min));
         if !node.conflicts.is_empty()

@@ -12,7 +12,8 @@
 use crate::bypass::{self, Admission};
 use crate::conflict::{Conflict, all_conflicts, conflicts_of};
 use crate::corridor;
-use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath};
+use crate::heuristic::{Heuristic, HlHeuristic};
+use crate::node::{ConflictChoice, ConstraintLink, HlNode, SharedPath, chain_of};
 use crate::reasoning::{self, Reasoning};
 use crate::rectangle;
 use lowlevel::{
@@ -42,6 +43,13 @@ impl Problem {
         let dist = build_all(&instance.grid, &instance.goals);
         let fixed_bytes = dist.iter().map(|d| d.bytes() as u64).sum();
         Problem { instance, dist: Arc::new(dist), w, greed: 0, fixed_bytes }
+    }
+
+    /// A problem over `instance` with its distance tables given (one per agent).
+    pub fn with_tables(instance: Instance, dist: Arc<Vec<DistTable>>, w: f64) -> Problem {
+        assert_eq!(dist.len(), instance.num_agents(), "one table per agent");
+        let fixed_bytes = dist.iter().map(|d| d.bytes() as u64).sum();
+        Problem { instance, dist, w, greed: 0, fixed_bytes }
     }
 
     /// The same problem with the low level's FOCAL order set to `greed`.
@@ -199,6 +207,10 @@ pub struct Expander {
     pub reasoning: Reasoning,
     /// The earliest-arrival search of corridor reasoning.
     arrival: Arrival,
+    /// The admissible heuristic added to every node's lower bound (default: none).
+    pub heuristic: HlHeuristic,
+    /// Its scratch space and counters.
+    pub cardinal: Heuristic,
 }
 
 impl Expander {
@@ -206,7 +218,10 @@ impl Expander {
     /// table and its low-level search. The memory budget counts them with the distance
     /// tables and the nodes.
     pub fn scratch_bytes(&self) -> u64 {
-        (self.main.bytes() + self.second.as_ref().map_or(0, |(_, s)| s.bytes()) + self.arrival.bytes()) as u64
+        (self.main.bytes()
+            + self.second.as_ref().map_or(0, |(_, s)| s.bytes())
+            + self.arrival.bytes()
+            + self.cardinal.bytes()) as u64
     }
 
     /// What this expander holds for the memory budget besides nodes: the shared distance
@@ -233,6 +248,8 @@ impl Expander {
             choice: ConflictChoice::Earliest,
             reasoning: Reasoning::default(),
             arrival: Arrival::new(),
+            heuristic: HlHeuristic::Zero,
+            cardinal: Heuristic::default(),
         }
     }
 
@@ -284,6 +301,11 @@ impl Expander {
             c.expanded += s.search.counters.expanded;
             c.generated += s.search.counters.generated;
         }
+        if let Some(sub) = self.cardinal.pair_expander() {
+            let s = sub.ll_counters();
+            c.expanded += s.expanded;
+            c.generated += s.generated;
+        }
         c
     }
 
@@ -298,6 +320,12 @@ impl Expander {
 
     /// The root: each agent planned in turn, avoiding the agents planned before it.
     pub fn root(&mut self, budget: &Budget) -> Result<HlNode, Failure> {
+        self.root_under(None, budget)
+    }
+
+    /// [`Expander::root`] with each agent planned under the constraints `chain` puts on
+    /// it, which the root keeps (the WDG heuristic's two-agent searches start so).
+    pub fn root_under(&mut self, chain: Option<Arc<ConstraintLink>>, budget: &Budget) -> Result<HlNode, Failure> {
         let p = self.problem.clone();
         let n = p.agents();
         let mut cat = Cat::new(p.instance.grid.num_cells());
@@ -305,7 +333,7 @@ impl Expander {
         let mut lbs = Vec::with_capacity(n);
         let (fixed, mut path_bytes) = (p.fixed_bytes(), 0u64);
         for a in 0..n {
-            self.main.cons.reset(p.instance.goals[a], []);
+            self.main.cons.reset(p.instance.goals[a], chain_of(chain.as_deref(), a as u32));
             let found = self.plan(a, Some(&cat), budget)?;
             path_bytes += (found.path.len() * std::mem::size_of::<Cell>()) as u64;
             if a % 64 == 63 {
@@ -320,7 +348,30 @@ impl Expander {
         }
         let conflicts = all_conflicts(&paths, &p.instance.goals, p.instance.grid.num_cells());
         self.counters.generated += 1;
-        Ok(HlNode::root(paths, lbs, conflicts))
+        let mut root = HlNode::root(paths, lbs, conflicts);
+        root.constraints = chain;
+        Ok(root)
+    }
+
+    /// Gives a root its heuristic (nothing without [`Expander::heuristic`]): the loop
+    /// calls it on every root, the expander's or a [`crate::BeforeExpand::root`]'s.
+    pub fn evaluate_root(&mut self, root: &mut HlNode, budget: &Budget) {
+        if self.heuristic != HlHeuristic::Zero {
+            self.cardinal.evaluate(self.heuristic, &self.problem, root, 0, budget);
+        }
+    }
+
+    /// Gives a popped node its heuristic if it waits for it ([`HlNode::pending`]: a
+    /// child, generated with its parent's lower bound). Returns whether its `lb` rose, in
+    /// which case the caller puts it back in the queue instead of expanding it.
+    pub fn evaluate(&mut self, node: &mut HlNode, budget: &Budget) -> bool {
+        if !node.pending || self.heuristic == HlHeuristic::Zero || node.conflicts.is_empty() {
+            return false;
+        }
+        node.pending = false;
+        let before = node.lb;
+        self.cardinal.evaluate(self.heuristic, &self.problem, node, before, budget);
+        node.lb > before
     }
 
     /// The two branches of the split of `node` on `conflict`: the target split, the
@@ -440,15 +491,35 @@ impl Expander {
             paths[a] = new_path;
             let mut lbs = node.lbs.clone();
             lbs[a] = lb_a;
-            children.push(HlNode {
-                lb: node.lb - node.lbs[a] as u64 + lb_a as u64,
+            let mut child = HlNode {
+                lb: node.lb - node.h - node.lbs[a] as u64 + lb_a as u64,
+                h: 0,
+                mdds: None,
+                pairs: None,
+                pending: false,
+                stale: None,
                 cost,
                 paths,
                 lbs,
                 conflicts,
                 constraints: Some(link),
                 depth: node.depth + 1,
-            });
+            };
+            if self.heuristic != HlHeuristic::Zero {
+                // the other agents' constraints are the parent's, and so are their MDDs
+                // and the bounds of their pairs
+                // (shared until the child is evaluated, which drops `agent`'s)
+                child.mdds = node.mdds.clone();
+                child.pairs = node.pairs.clone();
+                child.stale = Some(agent);
+                // the child's plans are some of the parent's; its own heuristic waits
+                // until it is popped (`Expander::evaluate`)
+                let sum = child.lb;
+                child.lb = sum.max(node.lb);
+                child.h = child.lb - sum;
+                child.pending = true;
+            }
+            children.push(child);
         }
         Ok(Expansion::Children(children))
     }

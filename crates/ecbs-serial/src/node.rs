@@ -4,6 +4,7 @@
 //! its ancestors.
 
 use crate::conflict::Conflict;
+use crate::heuristic::{AgentMdd, PairBound};
 use lowlevel::Constraint;
 use mapf_core::Cell;
 use std::hash::{DefaultHasher, Hash, Hasher};
@@ -31,6 +32,21 @@ impl ConstraintLink {
     }
 }
 
+/// The constraints a chain from `link` puts on `agent`, newest first.
+pub fn chain_of(link: Option<&ConstraintLink>, agent: u32) -> impl Iterator<Item = Constraint> + '_ {
+    let mut link = link;
+    std::iter::from_fn(move || {
+        while let Some(l) = link {
+            link = l.parent.as_deref();
+            if l.agent == agent {
+                return Some(l);
+            }
+        }
+        None
+    })
+    .flat_map(ConstraintLink::added)
+}
+
 /// The two reference counts in front of an `Arc`'s value.
 const ARC_COUNTS: usize = 16;
 
@@ -47,8 +63,26 @@ pub struct HlNode {
     pub paths: Vec<SharedPath>,
     /// `lbs[a]`: a lower bound on agent `a`'s optimal cost under this node's constraints.
     pub lbs: Vec<u32>,
-    /// `sum(lbs)`.
+    /// The node's lower bound: `sum(lbs) + h`, a lower bound on the cost of every plan
+    /// of its subtree.
     pub lb: u64,
+    /// What the high level's heuristic adds to `sum(lbs)` (`crate::heuristic`; 0 without
+    /// it).
+    pub h: u64,
+    /// With the heuristic: each agent's MDD under this node's constraints, once built
+    /// (`None` before), shared with the children that do not constrain the agent; empty
+    /// without the heuristic.
+    pub mdds: Option<Arc<[Option<AgentMdd>]>>,
+    /// With the WDG heuristic: the pairs of agents whose joint cost is bounded under this
+    /// node's constraints, shared with the children that constrain neither.
+    pub pairs: Option<Arc<[PairBound]>>,
+    /// With a heuristic: the node has its parent's lower bound and waits for its own
+    /// heuristic until it is popped (`crate::Expander::evaluate`).
+    pub pending: bool,
+    /// The agent whose MDD and pairs in `mdds` and `pairs` are its parent's, not its
+    /// own (the child's replanned agent): they are dropped when the node is evaluated,
+    /// so that a child shares its parent's tables until then instead of copying them.
+    pub stale: Option<u32>,
     /// Sum of the paths' arrival times.
     pub cost: u64,
     /// One per conflicting pair, its earliest.
@@ -69,6 +103,11 @@ impl HlNode {
         HlNode {
             lb: lbs.iter().map(|&l| l as u64).sum(),
             cost: paths.iter().map(|p| p.len() as u64 - 1).sum(),
+            h: 0,
+            mdds: None,
+            pairs: None,
+            pending: false,
+            stale: None,
             paths,
             lbs,
             conflicts,
@@ -79,17 +118,7 @@ impl HlNode {
 
     /// The constraints that apply to `agent`, newest first.
     pub fn constraints_of(&self, agent: u32) -> impl Iterator<Item = Constraint> + '_ {
-        let mut link = self.constraints.as_deref();
-        std::iter::from_fn(move || {
-            while let Some(l) = link {
-                link = l.parent.as_deref();
-                if l.agent == agent {
-                    return Some(l);
-                }
-            }
-            None
-        })
-        .flat_map(ConstraintLink::added)
+        chain_of(self.constraints.as_deref(), agent)
     }
 
     /// Estimated bytes this node keeps alive on its own, as the allocator hands them
@@ -125,12 +154,26 @@ impl HlNode {
     }
 
     /// The conflict to split on under `choice`; every rule is a function of the node
-    /// alone, so choices are deterministic.
+    /// alone, so choices are deterministic. A node with MDDs (the high-level heuristic
+    /// built them: `crate::heuristic`) takes the rule among its cardinal conflicts, else
+    /// among its semi-cardinal ones, else among all: a cardinal split raises both
+    /// children's costs, and so the bound.
     pub fn choose_conflict(&self, choice: ConflictChoice) -> Option<Conflict> {
+        let Some(mdds) = self.mdds.as_deref() else {
+            return self.choose_among(&self.conflicts, choice);
+        };
+        let class = |c: &Conflict| crate::heuristic::cardinality(c, mdds);
+        let best = self.conflicts.iter().map(class).max()?;
+        let first: Vec<Conflict> = self.conflicts.iter().filter(|c| class(c) == best).copied().collect();
+        self.choose_among(&first, choice)
+    }
+
+    /// `choice`'s pick among `conflicts` (sorted, earliest first).
+    fn choose_among(&self, conflicts: &[Conflict], choice: ConflictChoice) -> Option<Conflict> {
         match choice {
-            ConflictChoice::Earliest => self.conflicts.iter().min().copied(),
+            ConflictChoice::Earliest => conflicts.iter().min().copied(),
             ConflictChoice::Seeded { seed, first } => {
-                let all = self.conflicts.len();
+                let all = conflicts.len();
                 let n = if first == 0 { all } else { first.min(all) };
                 if n == 0 {
                     return None;
@@ -138,8 +181,8 @@ impl HlNode {
                 // `conflicts` is kept sorted (earliest first), so neither the hash nor
                 // the pick depends on the order the conflicts were found in
                 let mut h = DefaultHasher::new();
-                (seed, self.cost, self.lb, self.depth, &self.conflicts[..all.min(4)]).hash(&mut h);
-                self.conflicts.get((h.finish() % n as u64) as usize).copied()
+                (seed, self.cost, self.lb, self.depth, &conflicts[..all.min(4)]).hash(&mut h);
+                conflicts.get((h.finish() % n as u64) as usize).copied()
             }
             ConflictChoice::Busiest => {
                 let mut per_agent = vec![0u32; self.paths.len()];
@@ -148,7 +191,7 @@ impl HlNode {
                     per_agent[c.b as usize] += 1;
                 }
                 let busy = |c: &Conflict| per_agent[c.a as usize] + per_agent[c.b as usize];
-                self.conflicts.iter().max_by_key(|c| (busy(c), std::cmp::Reverse(**c))).copied()
+                conflicts.iter().max_by_key(|c| (busy(c), std::cmp::Reverse(**c))).copied()
             }
         }
     }

@@ -93,6 +93,7 @@ pub fn expander(problem: Arc<Problem>, config: &EcbsConfig) -> Expander {
     let mut ex = Expander::new(problem, config.bypass, config.ll_effort_cap);
     ex.choice = config.choice;
     ex.reasoning = config.reasoning;
+    ex.heuristic = config.heuristic;
     ex
 }
 

@@ -9,6 +9,7 @@ pub mod cat;
 pub mod constraints;
 pub mod dist;
 pub mod focal;
+pub mod mdd;
 pub mod per_thread;
 
 pub use arrival::{Arrival, ArrivalQuery};
@@ -17,4 +18,5 @@ pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};
 pub use dist::{DistTable, UNREACHABLE, build_all, sum_of_distances, table_bytes};
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
+pub use mdd::{MddBuilder, MddQuery, Singles};
 pub use per_thread::PerThread;

@@ -18,7 +18,7 @@
 //! mapf-cli --test regression`) and review them; CI runs with `CI=true`, which writes none.
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::{Ecbs, EcbsConfig, HighLevel};
+use ecbs_serial::{Ecbs, EcbsConfig, HighLevel, HlHeuristic};
 use improve::{ImproveConfig, Improving};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Outcome, SolveReport, Solver, position};
@@ -109,6 +109,16 @@ fn solvers() -> Vec<Entry> {
             let mut config = PbConfig { threads: 2, alpha: 1, ..PbConfig::default() };
             config.ecbs.high_level = HighLevel::Ees;
             Box::new(PbEcbs::new(config))
+        }),
+        // The high-level heuristic (docs/design.md 2.10) at a tight bound, with EECBS's
+        // high level, as the tight-bound sweeps run it.
+        Entry::all("eecbs-wdg-w1.1", 1.1, || {
+            Box::new(Ecbs::new(EcbsConfig {
+                w: 1.1,
+                high_level: HighLevel::Ees,
+                heuristic: HlHeuristic::Wdg,
+                ..EcbsConfig::default()
+            }))
         }),
         // The improvement after the search, by attempts (no clock), on ECBS's plans.
         Entry::all("ecbs-improved", 2.0, || {

@@ -29,7 +29,7 @@
 
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
 use ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP;
-use ecbs_serial::{Ecbs, EcbsConfig, Expander, Problem, Reasoning};
+use ecbs_serial::{Ecbs, EcbsConfig, Expander, HlHeuristic, Problem, Reasoning};
 use mapf_core::generate::{random_instance, random_map};
 use mapf_core::validate::validate;
 use mapf_core::{Budget, Grid, Instance, Limit, Outcome, SolveReport, Solver};
@@ -100,7 +100,8 @@ fn random_ecbs_config(rng: &mut ChaCha8Rng) -> EcbsConfig {
         _ => Some(1 + below(rng, 512)),
     };
     let ll_greed = [0, 1, 2, 33][below(rng, 4) as usize];
-    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap, ll_greed, ..EcbsConfig::default() }
+    let heuristic = HlHeuristic::ALL[below(rng, HlHeuristic::ALL.len() as u64) as usize];
+    EcbsConfig { w, bypass: below(rng, 2) == 0, ll_effort_cap, ll_greed, heuristic, ..EcbsConfig::default() }
 }
 
 /// The solvers under test, each with random parameters: its name, w, threads and the
@@ -117,6 +118,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
             corridor: below(rng, 2) == 0,
             rectangle: below(rng, 2) == 0,
         },
+        helper_heuristic: HlHeuristic::ALL[below(rng, HlHeuristic::ALL.len() as u64) as usize],
     };
     let alphas = [1, 2, 4, 8, 16, usize::MAX];
     let pb = PbConfig {

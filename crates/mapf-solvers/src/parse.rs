@@ -4,6 +4,7 @@
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use dp_ecbs::Distribution;
+use ecbs_serial::HlHeuristic;
 use improve::Neighbourhoods;
 use pb_ecbs::RootOrder;
 use std::time::Duration;
@@ -107,6 +108,12 @@ pub fn root_order() -> impl TypedValueParser<Value = RootOrder> {
 pub fn improve_rule() -> impl TypedValueParser<Value = Neighbourhoods> {
     PossibleValuesParser::new(Neighbourhoods::ALL.map(Neighbourhoods::name))
         .map(|s: String| Neighbourhoods::parse(&s).expect("a possible value"))
+}
+
+/// One of [`HlHeuristic`]'s names.
+pub fn hl_heuristic() -> impl TypedValueParser<Value = HlHeuristic> {
+    PossibleValuesParser::new(HlHeuristic::ALL.map(HlHeuristic::name))
+        .map(|s: String| HlHeuristic::parse(&s).expect("a possible value"))
 }
 
 /// One of [`Distribution`]'s names.

@@ -7,7 +7,7 @@ use crate::auto::Auto;
 use crate::parse;
 use clap::ArgAction;
 use dp_ecbs::{Distribution, DpConfig, DpEcbs};
-use ecbs_serial::{Ecbs, EcbsConfig, HighLevel, Reasoning};
+use ecbs_serial::{Ecbs, EcbsConfig, HighLevel, HlHeuristic, Reasoning};
 use improve::{ImproveConfig, Improving, Neighbourhoods};
 use mapf_core::Solver;
 use pb_ecbs::{PbConfig, PbEcbs, RootOrder};
@@ -138,6 +138,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
 
+    /// Add an admissible heuristic to each node's LB (docs/design.md 2.10) [default: zero; odd DP-EECBS threads: wdg]
+    #[arg(long, value_name = "H", help_heading = TUNING, value_parser = parse::hl_heuristic())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hl_heuristic: Option<HlHeuristic>,
+
     /// how DP threads share the search (dp-eecbs: portfolio, mixed) [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -242,6 +247,7 @@ impl Default for SolverSpec {
             target_reasoning: None,
             corridor_reasoning: None,
             rectangle_reasoning: None,
+            hl_heuristic: None,
             distribution: None,
             alpha: None,
             min_yield: None,
@@ -301,6 +307,7 @@ impl SolverSpec {
             (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
             (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
             (opt("rectangle-reasoning", self.rectangle_reasoning.map(parse::on_off_name)), EVERY),
+            (opt("hl-heuristic", self.hl_heuristic.map(HlHeuristic::name)), EVERY),
             (
                 opt("distribution", self.distribution.map(Distribution::name)),
                 if self.distribution.is_none_or(Distribution::is_portfolio) { DP } else { DP_WORKERS },
@@ -417,6 +424,7 @@ impl SolverSpec {
                 rectangle: self.rectangle_reasoning.unwrap_or(defaults.reasoning.rectangle),
             },
             high_level,
+            heuristic: self.hl_heuristic.unwrap_or(defaults.heuristic),
             ..defaults
         };
         match algo {
@@ -433,6 +441,7 @@ impl SolverSpec {
                     corridor: self.corridor_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.corridor),
                     rectangle: self.rectangle_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.rectangle),
                 },
+                helper_heuristic: self.hl_heuristic.unwrap_or(dp_ecbs::default_helper_heuristic(high_level)),
             })),
             Algo::PbEcbs | Algo::PbEecbs => Box::new(PbEcbs::new(PbConfig {
                 ecbs,
@@ -596,6 +605,14 @@ mod tests {
                 assert!(spec.build().is_ok(), "{algo}");
             }
         }
+        for h in HlHeuristic::ALL {
+            let spec = parse(&format!("--algo dp-eecbs --hl-heuristic {}", h.name())).unwrap();
+            assert_eq!(spec.hl_heuristic, Some(h));
+            assert!(spec.options().ends_with(&format!("--hl-heuristic {}", h.name())), "{}", spec.options());
+        }
+        assert!(parse("--hl-heuristic wdgx").is_err());
+        let from_toml: SolverSpec = toml::from_str("algo = \"eecbs\"\nhl_heuristic = \"wdg\"\n").unwrap();
+        assert_eq!(from_toml, parse("--algo eecbs --hl-heuristic wdg").unwrap());
         assert!(parse("--target-reasoning yes").is_err());
         assert!(parse("--corridor-reasoning yes").is_err());
         assert!(parse("--rectangle-reasoning yes").is_err());

@@ -167,6 +167,11 @@ mod tests {
         HlNode {
             lbs: paths.iter().map(|p| p.len() as u32 - 1).collect(),
             lb: 0,
+            h: 0,
+            mdds: None,
+            pairs: None,
+            pending: false,
+            stale: None,
             cost: paths.iter().map(|p| p.len() as u64 - 1).sum(),
             paths,
             conflicts,
