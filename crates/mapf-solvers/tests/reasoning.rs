@@ -512,10 +512,7 @@ fn reasoning_keeps_plans_valid_and_bounded_with_more_agents() {
     });
     let t = tally.into_inner();
     test_support::settle("all three reasonings, larger grids", &t, result);
-    // the cases are drawn afresh on every run: over samples of 240 runs the share
-    // solved within the cap is 88-92%, so 85% leaves room for the sample, and a
-    // reasoning that broke the searches would fall far below it
-    assert!(t.solved * 100 >= t.runs * 85, "most runs solve: {t:?}");
+    assert!(t.solved * 10 >= t.runs * 9, "most runs solve: {t:?}");
     assert!(t.target_splits > 0, "target reasoning never fired: {t:?}");
     assert!(t.corridor_splits > 0, "corridor reasoning never fired: {t:?}");
     assert!(t.rectangle_splits > 0, "rectangle reasoning never fired: {t:?}");
