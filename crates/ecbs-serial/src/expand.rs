@@ -210,7 +210,7 @@ pub struct Expander {
     /// The admissible heuristic added to every node's lower bound (default: none).
     pub heuristic: HlHeuristic,
     /// Its scratch space and counters.
-    pub cardinal: Heuristic,
+    pub hl: Heuristic,
 }
 
 impl Expander {
@@ -221,7 +221,7 @@ impl Expander {
         (self.main.bytes()
             + self.second.as_ref().map_or(0, |(_, s)| s.bytes())
             + self.arrival.bytes()
-            + self.cardinal.bytes()) as u64
+            + self.hl.bytes()) as u64
     }
 
     /// What this expander holds for the memory budget besides nodes: the shared distance
@@ -249,7 +249,7 @@ impl Expander {
             reasoning: Reasoning::default(),
             arrival: Arrival::new(),
             heuristic: HlHeuristic::Zero,
-            cardinal: Heuristic::default(),
+            hl: Heuristic::default(),
         }
     }
 
@@ -301,7 +301,7 @@ impl Expander {
             c.expanded += s.search.counters.expanded;
             c.generated += s.search.counters.generated;
         }
-        if let Some(sub) = self.cardinal.pair_expander() {
+        if let Some(sub) = self.hl.pair_expander() {
             let s = sub.ll_counters();
             c.expanded += s.expanded;
             c.generated += s.generated;
@@ -357,20 +357,19 @@ impl Expander {
     /// calls it on every root, the expander's or a [`crate::BeforeExpand::root`]'s.
     pub fn evaluate_root(&mut self, root: &mut HlNode, budget: &Budget) {
         if self.heuristic != HlHeuristic::Zero {
-            self.cardinal.evaluate(self.heuristic, &self.problem, root, 0, budget);
+            self.hl.evaluate(self.heuristic, &self.problem, root, 0, budget);
         }
     }
 
-    /// Gives a popped node its heuristic if it waits for it ([`HlNode::pending`]: a
+    /// Gives a popped node its heuristic if it waits for it ([`HlNode::stale`]: a
     /// child, generated with its parent's lower bound). Returns whether its `lb` rose, in
     /// which case the caller puts it back in the queue instead of expanding it.
     pub fn evaluate(&mut self, node: &mut HlNode, budget: &Budget) -> bool {
-        if !node.pending || self.heuristic == HlHeuristic::Zero || node.conflicts.is_empty() {
+        if node.stale.is_none() || self.heuristic == HlHeuristic::Zero || node.conflicts.is_empty() {
             return false;
         }
-        node.pending = false;
         let before = node.lb;
-        self.cardinal.evaluate(self.heuristic, &self.problem, node, before, budget);
+        self.hl.evaluate(self.heuristic, &self.problem, node, before, budget);
         node.lb > before
     }
 
@@ -496,7 +495,6 @@ impl Expander {
                 h: 0,
                 mdds: None,
                 pairs: None,
-                pending: false,
                 stale: None,
                 cost,
                 paths,
@@ -517,7 +515,6 @@ impl Expander {
                 let sum = child.lb;
                 child.lb = sum.max(node.lb);
                 child.h = child.lb - sum;
-                child.pending = true;
             }
             children.push(child);
         }

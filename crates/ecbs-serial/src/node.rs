@@ -76,12 +76,10 @@ pub struct HlNode {
     /// With the WDG heuristic: the pairs of agents whose joint cost is bounded under this
     /// node's constraints, shared with the children that constrain neither.
     pub pairs: Option<Arc<[PairBound]>>,
-    /// With a heuristic: the node has its parent's lower bound and waits for its own
-    /// heuristic until it is popped (`crate::Expander::evaluate`).
-    pub pending: bool,
-    /// The agent whose MDD and pairs in `mdds` and `pairs` are its parent's, not its
-    /// own (the child's replanned agent): they are dropped when the node is evaluated,
-    /// so that a child shares its parent's tables until then instead of copying them.
+    /// With a heuristic: the node waits for its own heuristic until it is popped
+    /// (`crate::Expander::evaluate`), with its parent's lower bound and its parent's
+    /// `mdds` and `pairs`, shared instead of copied; this is its replanned agent, whose
+    /// entries in them are its parent's, dropped when the node is evaluated.
     pub stale: Option<u32>,
     /// Sum of the paths' arrival times.
     pub cost: u64,
@@ -106,7 +104,6 @@ impl HlNode {
             h: 0,
             mdds: None,
             pairs: None,
-            pending: false,
             stale: None,
             paths,
             lbs,

@@ -170,7 +170,6 @@ mod tests {
             h: 0,
             mdds: None,
             pairs: None,
-            pending: false,
             stale: None,
             cost: paths.iter().map(|p| p.len() as u64 - 1).sum(),
             paths,
