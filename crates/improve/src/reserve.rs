@@ -41,6 +41,10 @@ pub struct Reservations {
     pub(crate) resting: Vec<(u32, u32)>,
     /// An upper bound on every `t` an agent moves at (never lowered).
     pub(crate) horizon: u32,
+    /// The states that two or more paths share ([`Reservations::insert_crossing`]):
+    /// `(cell, t) ->` every agent there with its [`step_code`]; the state itself holds
+    /// the last one of them.
+    crossing: HashMap<u64, Vec<(u32, u64)>>,
 }
 
 impl Reservations {
@@ -58,6 +62,7 @@ impl Reservations {
             until: vec![0; cells],
             resting: vec![(u32::MAX, NOBODY); cells],
             horizon: 0,
+            crossing: HashMap::new(),
         }
     }
 
@@ -76,10 +81,17 @@ impl Reservations {
     /// as moving on to `next` (`Some`: busy, with [`step_code`]`(cell, next)`) or free.
     #[inline]
     fn set_state(&mut self, cell: Cell, t: u32, next: Option<Cell>) {
+        self.set_code(cell, t, next.map(|n| step_code(cell, n)));
+    }
+
+    /// [`Reservations::set_state`] with the step code given.
+    #[inline]
+    fn set_code(&mut self, cell: Cell, t: u32, code: Option<u64>) {
         let slot = &mut self.slots[cell.idx() * self.words + (t / 64) as usize];
         let bit = 1u64 << (t % 64);
-        let code = next.map_or(0, |n| step_code(cell, n));
-        if next.is_some() {
+        let busy = code.is_some();
+        let code = code.unwrap_or(0);
+        if busy {
             slot.busy |= bit;
         } else {
             slot.busy &= !bit;
@@ -116,10 +128,15 @@ impl Reservations {
     /// tells; it sits next to the busy bits the search has just read.
     #[inline]
     pub(crate) fn swapped(&self, from: Cell, to: Cell, t: u32) -> bool {
-        let Some(slot) = self.row(to).get((t / 64) as usize) else { return false };
+        self.code(to, t) == step_code(to, from)
+    }
+
+    /// The [`step_code`] of the state `(cell, t)` (0 when it is free).
+    #[inline]
+    fn code(&self, cell: Cell, t: u32) -> u64 {
+        let Some(slot) = self.row(cell).get((t / 64) as usize) else { return 0 };
         let b = t % 64;
-        let code = (slot.next[0] >> b & 1) | (slot.next[1] >> b & 1) << 1 | (slot.next[2] >> b & 1) << 2;
-        code == step_code(to, from)
+        (slot.next[0] >> b & 1) | (slot.next[1] >> b & 1) << 1 | (slot.next[2] >> b & 1) << 2
     }
 
     /// The first time from `t` on at which nobody moves on `cell` (a resting agent is
@@ -180,10 +197,38 @@ impl Reservations {
 
     /// Adds `agent` on `path` (non-empty). The path must not conflict with the table.
     pub fn insert(&mut self, agent: u32, path: &[Cell]) {
+        self.put(agent, path, true);
+    }
+
+    /// Adds `agent` on `path` (non-empty), which may conflict with the paths in the
+    /// table: the plan of a search node that still has conflicts, which a safe-interval
+    /// search plans a few agents against (PB-ECBS's group repair). A state two agents
+    /// share is taken until both have left; it answers [`Reservations::occupant`] and
+    /// the swap test with the one that came last. Resting cells stay one agent's (goals
+    /// are distinct).
+    pub fn insert_crossing(&mut self, agent: u32, path: &[Cell]) {
+        self.put(agent, path, false);
+    }
+
+    /// Bytes held by the table's arrays.
+    pub fn bytes(&self) -> usize {
+        self.dense.capacity() * 4
+            + self.slots.capacity() * std::mem::size_of::<Slot>()
+            + self.moving.capacity() * 16
+            + (self.until.capacity() * 4 + self.resting.capacity() * 8)
+            + self.crossing.values().map(|v| 24 + v.capacity() * 16).sum::<usize>()
+    }
+
+    fn put(&mut self, agent: u32, path: &[Cell], exclusive: bool) {
         let end = path.len() - 1;
         self.room_until(end);
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
+            if !exclusive && self.bit(c, t) {
+                let there = (self.mover(c, t).unwrap_or(NOBODY), self.code(c, t));
+                let all = self.crossing.entry(state_key(c, t)).or_insert_with(|| vec![there]);
+                all.push((agent, step_code(c, path[t as usize + 1])));
+            }
             self.set_state(c, t, Some(path[t as usize + 1]));
             let until = &mut self.until[c.idx()];
             *until = (*until).max(t + 1);
@@ -191,7 +236,7 @@ impl Reservations {
                 Some(e) => std::mem::replace(e, agent),
                 None => self.moving.insert(state_key(c, t), agent).unwrap_or(NOBODY),
             };
-            debug_assert_eq!(prev, NOBODY, "vertex conflict at {c:?}, t = {t}");
+            debug_assert!(!exclusive || prev == NOBODY, "vertex conflict at {c:?}, t = {t}");
         }
         let last = path[end];
         debug_assert_eq!(self.resting[last.idx()].1, NOBODY, "two agents rest on {last:?}");
@@ -204,6 +249,9 @@ impl Reservations {
         let end = path.len() - 1;
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
+            if !self.crossing.is_empty() && self.leave_crossing(agent, c, t) {
+                continue;
+            }
             let mine = match self.slot(c, t) {
                 Some(e) if *e == agent => {
                     *e = NOBODY;
@@ -233,6 +281,28 @@ impl Reservations {
         if self.resting[last.idx()].1 == agent {
             self.resting[last.idx()] = (u32::MAX, NOBODY);
         }
+    }
+
+    /// Takes `agent` out of the shared state `(cell, t)`, if it is one of its agents:
+    /// the state then holds the last of the others, and stops being shared when one is
+    /// left. `false`: the state is not shared by `agent`.
+    fn leave_crossing(&mut self, agent: u32, cell: Cell, t: u32) -> bool {
+        let key = state_key(cell, t);
+        let Some(all) = self.crossing.get_mut(&key) else { return false };
+        let Some(i) = all.iter().position(|&(a, _)| a == agent) else { return false };
+        all.remove(i);
+        let (last, code) = *all.last().expect("a shared state has two agents or more");
+        if all.len() == 1 {
+            self.crossing.remove(&key);
+        }
+        match self.slot(cell, t) {
+            Some(e) => *e = last,
+            None => {
+                self.moving.insert(key, last);
+            }
+        }
+        self.set_code(cell, t, Some(code));
+        true
     }
 
     /// The agent at `cell` at time `t`, if any.

@@ -139,6 +139,26 @@ impl ConstraintSet {
     pub fn earliest_goal_time(&self) -> u32 {
         self.earliest_goal
     }
+
+    /// Whether a path that ends on the agent's goal (and rests there from its last step
+    /// on) keeps every constraint of the set: no constrained state or move on the way,
+    /// the final arrival no earlier than [`ConstraintSet::earliest_goal_time`], and
+    /// nothing that keeps the agent off its goal afterwards.
+    pub fn admits(&self, path: &[Cell]) -> bool {
+        let Some((&goal, _)) = path.split_last() else { return false };
+        let end = path.len() as u32 - 1;
+        if self.is_empty() {
+            return true;
+        }
+        if !self.may_rest() || end < self.earliest_goal {
+            return false;
+        }
+        // a constraint on the goal after the arrival has raised `earliest_goal` above it
+        debug_assert!(!(end + 1..=self.max_t).any(|t| self.vertex_blocked(goal, t)));
+        let on_way = path.iter().enumerate().any(|(t, &c)| self.vertex_blocked(c, t as u32));
+        let moves = path.windows(2).enumerate().any(|(t, m)| self.edge_blocked(m[0], m[1], t as u32 + 1));
+        !on_way && !moves
+    }
 }
 
 /// Adds `lo..=hi` to the disjoint sorted ranges `ranges`, merging those it overlaps or
@@ -180,6 +200,30 @@ mod tests {
         let e = ConstraintSet::new(goal, []);
         assert!(e.is_empty());
         assert_eq!(e.earliest_goal_time(), 0);
+    }
+
+    #[test]
+    fn a_path_is_admitted_when_it_keeps_every_constraint() {
+        let goal = Cell(3);
+        let s = ConstraintSet::new(
+            goal,
+            [
+                Constraint::Vertex { cell: Cell(1), t: 1 },
+                Constraint::Edge { from: Cell(2), to: Cell(3), t: 4 },
+                Constraint::Range { cell: Cell(2), lo: 5, hi: 6 },
+            ],
+        );
+        let c = |ids: &[u32]| ids.iter().map(|&i| Cell(i)).collect::<Vec<_>>();
+        assert!(!s.admits(&c(&[0, 1, 2, 3])), "on cell 1 at 1");
+        assert!(!s.admits(&c(&[0, 0, 1, 2, 3])), "moves 2 -> 3 arriving at 4");
+        assert!(s.admits(&c(&[0, 0, 1, 2, 2, 3])));
+        assert!(!s.admits(&c(&[0, 0, 1, 1, 2, 2, 2, 3])), "on cell 2 at 5 and 6");
+        assert!(ConstraintSet::new(goal, []).admits(&c(&[3])));
+        let late = ConstraintSet::new(goal, [Constraint::Vertex { cell: goal, t: 4 }]);
+        assert!(!late.admits(&c(&[0, 1, 2, 3])), "rests on the goal at 4");
+        assert!(late.admits(&c(&[0, 1, 2, 2, 2, 3])));
+        let away = ConstraintSet::new(goal, [Constraint::AvoidFrom { cell: goal, t: 9 }]);
+        assert!(!away.admits(&c(&[0, 1, 2, 3])), "may never rest on its goal");
     }
 
     #[test]

@@ -141,6 +141,13 @@ pub struct PbFigures {
     pub repair_resolved: u64,
     #[serde(default)]
     pub repair_ll_expanded: u64,
+    /// Repair searches that the safe-interval search answered (a path that collides with
+    /// nobody), and the safe intervals it expanded over all repair searches (not in
+    /// `repair_ll_expanded`, whose unit is a space-time state).
+    #[serde(default)]
+    pub repair_safe: u64,
+    #[serde(default)]
+    pub repair_safe_expanded: u64,
 }
 
 /// The improvement after the search (the `improve` crate): `soc` is the improved SOC.

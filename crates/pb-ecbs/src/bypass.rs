@@ -515,7 +515,16 @@ impl ParallelBypass {
 
     /// Group repair ([`crate::repair`]) of a node the search stalled on; the node's
     /// conflicts are recounted after it, and the stall watch starts again from them.
-    fn repair(&mut self, node: &mut HlNode, lb_min: u64, ex: &Expander, budget: &Budget) -> Result<(), Stop> {
+    /// `penalized`: also the repair's second stage, the penalized searches for what safe
+    /// paths leave (`Repair::run`).
+    fn repair(
+        &mut self,
+        node: &mut HlNode,
+        lb_min: u64,
+        ex: &Expander,
+        budget: &Budget,
+        penalized: bool,
+    ) -> Result<(), Stop> {
         let t0 = Instant::now();
         // the repair's own tables, copies of the node's paths, count before they are filled
         let copies = 1 + self.workers.len() as u64;
@@ -527,12 +536,15 @@ impl ParallelBypass {
         let before = node.conflicts.len();
         // the penalized order from the first expansion
         let effort = Effort { cap: ex.effort_cap, backstop: Some(0), penalty: self.repair_params.penalty.max(1) };
+        let effort = penalized.then_some(effort);
         let out = repairer.run(node, lb_min, &self.workers, effort, ex.counters.expanded, budget);
         self.counters.repairs += 1;
         // the repair's searches run on the phase's scratch
         self.counters.repair_ll_expanded += workers_expanded(&self.workers) - expanded_before;
         self.counters.repair_groups = repairer.figures.tried;
         self.counters.repair_adopted = repairer.figures.adopted;
+        self.counters.repair_safe = repairer.figures.safe;
+        self.counters.repair_safe_expanded = repairer.figures.safe_expanded;
         // The repair keeps the node's list exact (one earliest conflict per pair); it is
         // put in the order a count gives, on which the seeded split choices depend.
         let t1 = Instant::now();
@@ -586,6 +598,12 @@ impl BeforeExpand for ParallelBypass {
         self.counters.phases += 1;
         let (searches, accepted) = (self.counters.searches, self.counters.accepted);
         let threshold = threshold_of(self.problem.w, lb_min);
+        // A root that turned dense (an open map's crowd, docs/pb-ecbs.md "Group repair")
+        // is repaired by safe paths before its phase: there they remove conflicts faster
+        // than the phase's searches, which take what they leave.
+        if self.pops == 1 && self.counters.root_penalized > 0 && self.repair_params.group > 0 {
+            self.repair(node, lb_min, ex, budget, false)?;
+        }
         let (before, cost_before) = (node.conflicts.len(), node.cost);
         let result = if !self.paying {
             Ok(())
@@ -612,7 +630,7 @@ impl BeforeExpand for ParallelBypass {
         // the phase's own (the repair counts its own, `repair_resolved`)
         self.counters.conflicts_resolved += (before - node.conflicts.len()) as u64;
         let result = result.and_then(|()| {
-            if due && node.conflicts.len() >= self.alpha { self.repair(node, lb_min, ex, budget) } else { Ok(()) }
+            if due && node.conflicts.len() >= self.alpha { self.repair(node, lb_min, ex, budget, true) } else { Ok(()) }
         });
         // The expansion that follows syncs its CATs to this node: copies of this one
         // differ from it in the last round's picks only. The copies count before they

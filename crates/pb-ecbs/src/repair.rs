@@ -21,17 +21,29 @@
 //! committed one after the other against the paths as the earlier commits left them
 //! (see `Repair::run`).
 //!
-//! A repair search is the focal search under the node's own constraints for the agent,
-//! in the penalized order from its first expansion (`lowlevel::Query::backstop_penalty`:
-//! weighted A* on `g + 2h + p * conflicts` over the nodes within the bound), which
-//! takes a conflict when going round it would cost more than about `p` steps: in a
-//! crowd the conflict-first order widens over every conflict-free state of the bound.
-//! Any order within the bound keeps the node's `lbs` valid, so `SOC <= w * LB` holds.
+//! A member is first planned by safe-interval search (`improve::Sipp`) on a reservation
+//! table of everybody else's paths: the shortest path that collides with nobody, within
+//! the agent's bound, if one is found within [`SAFE_EXPANSIONS`] intervals and keeps the
+//! node's constraints on the agent. A safe interval stands for every wait on a cell
+//! between two visits, where a space-time search makes a state per timestep; in a
+//! crowd, going round a conflict means waiting, and the space-time search floods.
+//! Failing that, the member is planned by the focal search under the node's
+//! constraints for it, in the penalized order from its first expansion
+//! (`lowlevel::Query::backstop_penalty`: weighted A* on `g + 2h + p * conflicts` over
+//! the nodes within the bound), which takes a conflict when going round it would cost
+//! more than about `p` steps: the conflict-first order would widen over every
+//! conflict-free state of the bound. Both keep the agent's constraints within its
+//! bound, so the node's `lbs` stay valid and `SOC <= w * LB` holds.
+//!
+//! The node's paths still conflict, so the tables hold them with
+//! `Reservations::insert_crossing`, where a state two agents share stays taken until
+//! both have left.
 
 use crate::bypass::{Effort, Worker, query};
 use ecbs_serial::conflict::{Conflict, conflicts_of};
 use ecbs_serial::{HlNode, Problem, SharedPath};
-use lowlevel::{Cat, Failure, PerThread, threshold_of};
+use improve::{Reservations, Safe, Sipp};
+use lowlevel::{Cat, ConstraintSet, Failure, PerThread, threshold_of};
 use mapf_core::generate::below;
 use mapf_core::{Budget, Cell, Stop};
 use rand_chacha::ChaCha8Rng;
@@ -40,12 +52,33 @@ use rayon::prelude::*;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-/// A repair ends after this many groups in a row were not adopted.
+/// A repair ends after this many groups in a row of its second stage (safe paths or the
+/// penalized search) were not adopted.
 pub const PATIENCE: u64 = 100;
+
+/// A repair's first stage (safe paths only) ends after this many groups in a row were
+/// not adopted.
+pub const SAFE_PATIENCE: u64 = 16;
 
 /// Groups replanned at once, in parallel, in one round (independent of the thread count,
 /// so that every thread count gives the same run).
 pub const ROUND: usize = 8;
+
+/// The most safe intervals a repair's safe-interval search expands before it gives the
+/// agent up: the agent then keeps its path in the repair's first stage, and is planned by
+/// the penalized search in the second.
+pub const SAFE_EXPANSIONS: u64 = 1 << 17;
+
+/// One thread's safe-interval scratch: the node's paths as the current round began, in a
+/// reservation table, and the search.
+#[derive(Debug)]
+struct Safety {
+    table: Reservations,
+    sipp: Sipp,
+    /// What its searches did since the repair began ([`RepairFigures::safe`] and
+    /// [`RepairFigures::safe_expanded`]).
+    figures: RepairFigures,
+}
 
 /// What the repairs of a run did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -53,6 +86,9 @@ pub struct RepairFigures {
     /// Groups replanned, and how many of them were adopted.
     pub tried: u64,
     pub adopted: u64,
+    /// Searches the safe-interval search answered, and the intervals it expanded.
+    pub safe: u64,
+    pub safe_expanded: u64,
 }
 
 /// Group repair's scratch, kept for the run.
@@ -65,6 +101,8 @@ pub struct Repair {
     /// Each thread's copy of the table: the node's paths as the current round began.
     /// The searches run on the phase's per-thread scratch (`bypass::Worker`).
     cats: PerThread<Cat>,
+    /// Each thread's reservation table of the same paths, with its safe-interval search.
+    safe: PerThread<Safety>,
     rng: ChaCha8Rng,
     /// `partners[a]`: the agents in conflict with `a` (rebuilt from the node's list).
     partners: Vec<Vec<u32>>,
@@ -72,6 +110,16 @@ pub struct Repair {
     mark: Vec<u32>,
     /// Totals over every repair of the run.
     pub figures: RepairFigures,
+}
+
+/// A reservation table of `paths` (which may conflict) for a map of `cells` cells.
+fn table_of(cells: usize, paths: &[SharedPath]) -> Reservations {
+    let longest = paths.iter().map(|p| p.len()).max().unwrap_or(1);
+    let mut table = Reservations::new(cells, longest + 1);
+    for (a, path) in paths.iter().enumerate() {
+        table.insert_crossing(a as u32, path);
+    }
+    table
 }
 
 impl Repair {
@@ -83,6 +131,11 @@ impl Repair {
             group: group.max(1),
             cat: Cat::new(cells),
             cats: PerThread::new(threads, || Cat::new(cells)),
+            safe: PerThread::new(threads, || Safety {
+                table: Reservations::new(cells, 1),
+                sipp: Sipp::new(),
+                figures: RepairFigures::default(),
+            }),
             rng: ChaCha8Rng::seed_from_u64(seed),
             partners: vec![Vec::new(); n],
             mark: vec![0; n],
@@ -94,16 +147,19 @@ impl Repair {
     /// Bytes held by the scratch: the tables.
     pub fn bytes(&self) -> u64 {
         let copies: usize = self.cats.each().map(|c| c.bytes()).sum();
-        (self.cat.bytes() + copies) as u64
+        let tables: usize = self.safe.each().map(|s| s.table.bytes()).sum();
+        (self.cat.bytes() + copies + tables) as u64
     }
 
-    /// Repairs `node` until it is conflict-free, [`PATIENCE`] groups in a row were not
-    /// adopted, or the budget says stop; adds what it did to [`Repair::figures`]. The
-    /// node stays valid either way: its paths, cost and conflicts agree (a stop inside a
-    /// round adopts nothing of it).
-    /// `effort` is the repair searches' (the penalized order from the first expansion);
-    /// the node's conflicts go to the budget's progress after each round that kept a
-    /// group, with the search's `expanded` count.
+    /// Repairs `node` in two stages, until it is conflict-free or the budget says stop;
+    /// adds what it did to [`Repair::figures`]. The first stage plans members by safe
+    /// paths only and ends after [`SAFE_PATIENCE`] groups in a row were not adopted; the
+    /// second, with `effort` only, plans a member without a safe path by the penalized
+    /// search (`effort`: the penalized order from the first expansion) and ends after
+    /// [`PATIENCE`]. The node
+    /// stays valid either way: its paths, cost and conflicts agree (a stop inside a
+    /// round adopts nothing of it). The node's conflicts go to the budget's progress
+    /// after each round that kept a group, with the search's `expanded` count.
     ///
     /// A round picks up to [`ROUND`] groups with disjoint agents and replans them in
     /// parallel, each on a pool thread (its search on `workers`, the phase's scratch)
@@ -116,7 +172,29 @@ impl Repair {
         node: &mut HlNode,
         lb_min: u64,
         workers: &PerThread<Worker>,
-        effort: Effort,
+        effort: Option<Effort>,
+        expanded: u64,
+        budget: &Budget,
+    ) -> Result<(), Stop> {
+        // Safe paths alone first; the penalized search, far costlier in a crowd, then
+        // comes in for the conflicts they leave.
+        let mut out = self.rounds(node, lb_min, workers, None, expanded, budget);
+        if out.is_ok() && !node.conflicts.is_empty() && effort.is_some() {
+            out = self.rounds(node, lb_min, workers, effort, expanded, budget);
+        }
+        self.gather_figures();
+        out
+    }
+
+    /// One stage of [`Repair::run`]: rounds until the node is conflict-free, the stage's
+    /// patience ran out, or the budget says stop. Without `effort` (the first stage), a
+    /// member the safe-interval search does not plan keeps its path ([`plan_group`]).
+    fn rounds(
+        &mut self,
+        node: &mut HlNode,
+        lb_min: u64,
+        workers: &PerThread<Worker>,
+        effort: Option<Effort>,
         expanded: u64,
         budget: &Budget,
     ) -> Result<(), Stop> {
@@ -128,24 +206,29 @@ impl Repair {
         for mut copy in self.cats.each() {
             copy.clone_from(&self.cat);
         }
+        self.rebuild_tables(node);
         let mut misses = 0u64;
         loop {
-            if node.conflicts.is_empty() || misses >= PATIENCE {
+            let patience = if effort.is_none() { SAFE_PATIENCE } else { PATIENCE };
+            if node.conflicts.is_empty() || misses >= patience {
                 return Ok(());
             }
             budget.check_time()?;
             let groups = self.pick_round(node);
-            let (p, cats, shared) = (&*self.problem, &self.cats, &*node);
+            let (p, cats, safe, shared) = (&*self.problem, &self.cats, &self.safe, &*node);
             let planned: Vec<Result<Option<Vec<Vec<Cell>>>, Stop>> = groups
                 .par_iter()
                 .with_max_len(1)
-                .map(|members| plan_group(&mut workers.mine(), &mut cats.mine(), p, shared, members, effort, budget))
+                .map(|members| {
+                    let on = (&mut *workers.mine(), &mut *cats.mine(), &mut *safe.mine());
+                    plan_group(on, p, shared, members, effort, budget)
+                })
                 .collect();
             if let Some(Err(s)) = planned.iter().find(|r| r.is_err()) {
                 self.clear_marks(&groups);
                 return Err(*s);
             }
-            let mut kept: Vec<(SharedPath, SharedPath)> = Vec::new();
+            let mut kept: Vec<(u32, SharedPath, SharedPath)> = Vec::new();
             for (g, (members, paths)) in groups.iter().zip(planned).enumerate() {
                 self.figures.tried += 1;
                 let adopted = match paths {
@@ -162,13 +245,36 @@ impl Repair {
             self.clear_marks(&groups);
             if !kept.is_empty() {
                 for mut copy in self.cats.each() {
-                    for (old, new) in &kept {
+                    for (_, old, new) in &kept {
                         copy.remove_path(old);
                         copy.add_path(new);
                     }
                 }
                 budget.progress(|q| q.search(expanded, node.conflicts.len(), lb_min));
             }
+            for mut s in self.safe.each() {
+                for (a, old, new) in &kept {
+                    s.table.remove(*a, old);
+                    s.table.insert_crossing(*a, new);
+                }
+            }
+        }
+    }
+
+    /// Adds what the threads' safe-interval searches did to [`Repair::figures`].
+    fn gather_figures(&mut self) {
+        for mut s in self.safe.each() {
+            self.figures.safe += std::mem::take(&mut s.figures.safe);
+            self.figures.safe_expanded += std::mem::take(&mut s.figures.safe_expanded);
+        }
+    }
+
+    /// Every thread's reservation table, made afresh from the node's paths (at the start
+    /// of a repair's rounds).
+    fn rebuild_tables(&mut self, node: &HlNode) {
+        let table = table_of(self.problem.instance.grid.num_cells(), &node.paths);
+        for mut s in self.safe.each() {
+            s.table.clone_from(&table);
         }
     }
 
@@ -187,7 +293,7 @@ impl Repair {
         members: &[u32],
         paths: Vec<Vec<Cell>>,
         threshold: u64,
-        kept: &mut Vec<(SharedPath, SharedPath)>,
+        kept: &mut Vec<(u32, SharedPath, SharedPath)>,
     ) -> bool {
         let cost_of = |path: &[Cell]| path.len() as u64 - 1;
         let old_cost: u64 = members.iter().map(|&a| cost_of(&node.paths[a as usize])).sum();
@@ -211,7 +317,7 @@ impl Repair {
             node.conflicts.retain(|c| mark[c.a as usize] != gid && mark[c.b as usize] != gid);
             node.conflicts.extend(new_conflicts);
             node.cost = cost;
-            kept.extend(members.iter().zip(old).map(|(&a, o)| (o, node.paths[a as usize].clone())));
+            kept.extend(members.iter().zip(old).map(|(&a, o)| (a, o, node.paths[a as usize].clone())));
             true
         } else {
             for (&a, path) in members.iter().zip(old) {
@@ -295,49 +401,82 @@ impl Repair {
     }
 }
 
-/// Replans `members` one after the other in their order on `worker`, each against `cat`
-/// (the node's paths as the round found them, with the members replanned before it):
-/// their new paths, or `None` when a search finds none within the agent's own bound
-/// `floor(w * lbs[a])`. `cat` is given back as it was.
+/// Replans `members` one after the other in their order, each against `cat` and `safe`'s
+/// table (the node's paths as the round found them, with the members replanned before
+/// it): first by the safe-interval search, for a path that collides with nobody in the
+/// table and keeps the node's constraints on the agent, within its own bound
+/// `floor(w * lbs[a])` and [`SAFE_EXPANSIONS`]; failing that by the penalized focal
+/// search on `worker` with `effort`, or, without `effort`, the member keeps its path.
+/// Gives their new paths, or `None` when a search finds none within the bound or no
+/// member has a new one. `cat` and the table are given back as they were.
 fn plan_group(
-    worker: &mut Worker,
-    cat: &mut Cat,
+    (worker, cat, safe): (&mut Worker, &mut Cat, &mut Safety),
     p: &Problem,
     node: &HlNode,
     members: &[u32],
-    effort: Effort,
+    effort: Option<Effort>,
     budget: &Budget,
 ) -> Result<Option<Vec<Vec<Cell>>>, Stop> {
     let Worker { search, cons } = worker;
+    let mut changed = false;
     for &a in members {
         cat.remove_path(&node.paths[a as usize]);
+        safe.table.remove(a, &node.paths[a as usize]);
     }
     let mut paths: Vec<Vec<Cell>> = Vec::with_capacity(members.len());
     let mut outcome = Ok(true);
     for &a in members {
         let a = a as usize;
+        let bound = threshold_of(p.w, node.lbs[a] as u64);
         cons.reset(p.instance.goals[a], node.constraints_of(a as u32));
-        let q = query(p, a, cons, cat, effort, budget);
-        match search.search(&q) {
-            Ok(found) if found.cost as u64 <= threshold_of(p.w, node.lbs[a] as u64) => {
-                cat.add_path(&found.path);
-                paths.push(found.path);
+        let found = match (safe_path(safe, p, a, cons, bound), effort) {
+            (Some(path), _) => Ok(path),
+            (None, None) => Ok(node.paths[a].to_vec()),
+            (None, Some(effort)) => match search.search(&query(p, a, cons, cat, effort, budget)) {
+                Ok(found) if found.cost as u64 <= bound => Ok(found.path),
+                Ok(_) | Err(Failure::NoPath) => Err(None),
+                Err(Failure::Stopped(s)) => Err(Some(s)),
+            },
+        };
+        match found {
+            Ok(path) => {
+                changed |= *path != *node.paths[a];
+                cat.add_path(&path);
+                safe.table.insert_crossing(a as u32, &path);
+                paths.push(path);
             }
-            Ok(_) | Err(Failure::NoPath) => {
-                outcome = Ok(false);
-                break;
-            }
-            Err(Failure::Stopped(s)) => {
-                outcome = Err(s);
+            Err(stop) => {
+                outcome = stop.map_or(Ok(false), Err);
                 break;
             }
         }
     }
-    for path in &paths {
+    for (&a, path) in members.iter().zip(&paths) {
         cat.remove_path(path);
+        safe.table.remove(a, path);
     }
     for &a in members {
         cat.add_path(&node.paths[a as usize]);
+        safe.table.insert_crossing(a, &node.paths[a as usize]);
     }
-    outcome.map(|all| all.then_some(paths))
+    outcome.map(|all| (all && changed).then_some(paths))
+}
+
+/// The shortest path of agent `a` that collides with nobody in `safe`'s table and
+/// arrives by `bound`, if the safe-interval search finds it within [`SAFE_EXPANSIONS`]
+/// and it keeps the agent's constraints `cons`.
+fn safe_path(safe: &mut Safety, p: &Problem, a: usize, cons: &ConstraintSet, bound: u64) -> Option<Vec<Cell>> {
+    let limit = u32::try_from(bound).unwrap_or(u32::MAX);
+    let ends = (p.instance.starts[a], p.instance.goals[a]);
+    let (grid, table) = (&p.instance.grid, &safe.table);
+    let before = safe.sipp.expanded;
+    let found = safe.sipp.search(grid, &p.dist[a], ends, table, limit, SAFE_EXPANSIONS);
+    safe.figures.safe_expanded += safe.sipp.expanded - before;
+    match found {
+        Safe::Path(path) if cons.admits(&path) => {
+            safe.figures.safe += 1;
+            Some(path)
+        }
+        _ => None,
+    }
 }

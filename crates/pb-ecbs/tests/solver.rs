@@ -331,8 +331,9 @@ fn den312d_with_150_agents() {
 
 /// A root whose searches mostly reach their backstop (a root cap of 1: the plain
 /// backstop after 8 expansions without a goal) turns dense and plans its later agents
-/// with the penalized backstop: the run still solves within the bound, validates, and
-/// gives the same result on 1 and 2 threads; with `root_penalty = 0` it never switches.
+/// with the penalized backstop, and is group-repaired before its phase: the run still
+/// solves within the bound, validates, and gives the same result on 1 and 2 threads;
+/// with `root_penalty = 0` it never switches.
 #[test]
 fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
     let (m, s) = (bench_path("maps/random-32-32-20.map"), bench_path("scens/random-32-32-20-random-1.scen"));
@@ -349,6 +350,7 @@ fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
     check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("penalized root: {e}"));
     let c = one.stats.pb.as_ref().expect("the search ran");
     assert!(c.root_penalized > 0 && c.root_penalized < 150, "the root turned dense part way: {c:?}");
+    assert!(c.repairs > 0 && c.repair_safe > 0 && c.repair_resolved > 0, "the dense root was not repaired: {c:?}");
     let two = PbEcbs::new(dense(2, pb_ecbs::DEFAULT_ROOT_PENALTY)).solve(&inst, &budget);
     assert_eq!(key(&two), key(&one), "2 threads differ from 1");
     assert_eq!(two.stats.pb.as_ref().map(|c| c.root_penalized), Some(c.root_penalized));
@@ -371,10 +373,11 @@ fn a_forced_repair_on_a_movingai_instance_is_the_same_on_every_thread_count() {
     check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("{e}"));
     let c = one.stats.pb.as_ref().expect("the search ran");
     assert!(c.repairs > 0 && c.repair_adopted > 0 && c.repair_resolved > 0, "{c:?}");
+    assert!(c.repair_safe > 0 && c.repair_safe_expanded >= c.repair_safe, "no safe-interval path: {c:?}");
     let two = PbEcbs::new(forced(2)).solve(&inst, &budget);
     assert_eq!(key(&two), key(&one), "2 threads differ from 1");
     assert_eq!(
-        two.stats.pb.as_ref().map(|c| (c.repairs, c.repair_groups, c.repair_adopted)),
-        Some((c.repairs, c.repair_groups, c.repair_adopted))
+        two.stats.pb.as_ref().map(|c| (c.repairs, c.repair_groups, c.repair_adopted, c.repair_safe)),
+        Some((c.repairs, c.repair_groups, c.repair_adopted, c.repair_safe))
     );
 }

@@ -58,6 +58,42 @@ fn table_answers_who_is_where_and_forgets_removed_paths() {
 }
 
 #[test]
+fn a_table_of_crossing_paths_keeps_a_shared_state_until_all_have_left() {
+    // Two paths through (1,0) at t = 1 (the repair's table of a plan with conflicts), one
+    // of them hashed (window 1): a shared state answers with the agent that came last and
+    // stays taken until every agent there has left, with the move of the one left.
+    let grid = Grid::from_ascii("...\n...");
+    for window in [1, 4] {
+        let mut table = Reservations::new(grid.num_cells(), window);
+        let a = cells(&grid, &[(0, 0), (1, 0), (2, 0)]);
+        let b = cells(&grid, &[(1, 1), (1, 0), (1, 1), (0, 1)]);
+        let c = cells(&grid, &[(2, 1), (2, 1), (1, 1), (1, 0), (0, 0)]);
+        table.insert_crossing(0, &a);
+        table.insert_crossing(1, &b);
+        assert_eq!(table.occupant(a[1], 1), Some(1), "the later agent");
+        assert!(table.blocked(b[2], a[1], 1), "1 moves (1,0) -> (1,1) at 1");
+        table.remove(1, &b);
+        assert_eq!(table.occupant(a[1], 1), Some(0), "held by the agent that stays");
+        assert!(table.blocked(a[2], a[1], 1), "0 moves (1,0) -> (2,0) at 1");
+        assert!(!table.blocked(b[2], a[1], 1), "nobody moves (1,0) -> (1,1) any more");
+        table.insert_crossing(1, &b);
+        table.insert_crossing(2, &c);
+        assert_eq!(table.occupant(b[2], 2), Some(2), "a second shared state");
+        table.remove(0, &a);
+        table.remove(2, &c);
+        assert_eq!(table.occupant(a[1], 1), Some(1));
+        assert_eq!(table.occupant(b[2], 2), Some(1));
+        table.remove(1, &b);
+        for t in 0..6 {
+            for cell in (0..grid.num_cells()).map(|i| Cell(i as u32)) {
+                assert_eq!(table.occupant(cell, t), None, "{cell:?} at {t}");
+            }
+        }
+        assert!(table.bytes() > 0);
+    }
+}
+
+#[test]
 fn a_free_map_gives_a_shortest_path() {
     let grid = Grid::from_ascii("....\n....\n....");
     for window in [0, 3, 100] {
