@@ -69,6 +69,15 @@ pub const ROUND: usize = 8;
 /// the penalized search in the second.
 pub const SAFE_EXPANSIONS: u64 = 1 << 17;
 
+/// A repair with safe paths only (a dense root's, before its phase) stops once its last
+/// [`YIELD_ROUNDS`] rounds expanded more than this many safe intervals per conflict they
+/// removed: where conflict-free paths are rare (a warehouse's aisles) the phase's
+/// searches remove conflicts for less.
+pub const YIELD_INTERVALS: u64 = 100_000;
+
+/// The rounds over which [`YIELD_INTERVALS`] is judged.
+pub const YIELD_ROUNDS: usize = 8;
+
 /// One thread's safe-interval scratch: the node's paths as the current round began, in a
 /// reservation table, and the search.
 #[derive(Debug)]
@@ -177,24 +186,27 @@ impl Repair {
         budget: &Budget,
     ) -> Result<(), Stop> {
         // Safe paths alone first; the penalized search, far costlier in a crowd, then
-        // comes in for the conflicts they leave.
-        let mut out = self.rounds(node, lb_min, workers, None, expanded, budget);
+        // comes in for the conflicts they leave. Safe paths alone must pay their way.
+        let mut out = self.rounds(node, lb_min, workers, None, effort.is_none(), expanded, budget);
         if out.is_ok() && !node.conflicts.is_empty() && effort.is_some() {
-            out = self.rounds(node, lb_min, workers, effort, expanded, budget);
+            out = self.rounds(node, lb_min, workers, effort, false, expanded, budget);
         }
         self.gather_figures();
         out
     }
 
     /// One stage of [`Repair::run`]: rounds until the node is conflict-free, the stage's
-    /// patience ran out, or the budget says stop. Without `effort` (the first stage), a
-    /// member the safe-interval search does not plan keeps its path ([`plan_group`]).
+    /// patience ran out, or the budget says stop, and with `gated` also when the rounds
+    /// stop paying ([`YIELD_INTERVALS`]). Without `effort` (the first stage), a member
+    /// the safe-interval search does not plan keeps its path ([`plan_group`]).
+    #[allow(clippy::too_many_arguments)]
     fn rounds(
         &mut self,
         node: &mut HlNode,
         lb_min: u64,
         workers: &PerThread<Worker>,
         effort: Option<Effort>,
+        gated: bool,
         expanded: u64,
         budget: &Budget,
     ) -> Result<(), Stop> {
@@ -208,11 +220,21 @@ impl Repair {
         }
         self.rebuild_tables(node);
         let mut misses = 0u64;
+        // per round: (safe intervals expanded, conflicts removed)
+        let mut recent: VecDeque<(u64, u64)> = VecDeque::new();
+        let intervals = |safe: &PerThread<Safety>| safe.each().map(|s| s.figures.safe_expanded).sum::<u64>();
         loop {
             let patience = if effort.is_none() { SAFE_PATIENCE } else { PATIENCE };
             if node.conflicts.is_empty() || misses >= patience {
                 return Ok(());
             }
+            if gated && recent.len() == YIELD_ROUNDS {
+                let (spent, removed) = recent.iter().fold((0, 0), |(s, r), &(a, b)| (s + a, r + b));
+                if spent > YIELD_INTERVALS * removed {
+                    return Ok(());
+                }
+            }
+            let (spent_before, conflicts_before) = (intervals(&self.safe), node.conflicts.len() as u64);
             budget.check_time()?;
             let groups = self.pick_round(node);
             let (p, cats, safe, shared) = (&*self.problem, &self.cats, &self.safe, &*node);
@@ -258,6 +280,11 @@ impl Repair {
                     s.table.insert_crossing(*a, new);
                 }
             }
+            if recent.len() == YIELD_ROUNDS {
+                recent.pop_front();
+            }
+            let removed = conflicts_before.saturating_sub(node.conflicts.len() as u64);
+            recent.push_back((intervals(&self.safe) - spent_before, removed));
         }
     }
 
