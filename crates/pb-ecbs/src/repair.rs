@@ -228,11 +228,8 @@ impl Repair {
             if node.conflicts.is_empty() || misses >= patience {
                 return Ok(());
             }
-            if gated && recent.len() == YIELD_ROUNDS {
-                let (spent, removed) = recent.iter().fold((0, 0), |(s, r), &(a, b)| (s + a, r + b));
-                if spent > YIELD_INTERVALS * removed {
-                    return Ok(());
-                }
+            if gated && !still_pays(&recent) {
+                return Ok(());
             }
             let (spent_before, conflicts_before) = (intervals(&self.safe), node.conflicts.len() as u64);
             budget.check_time()?;
@@ -428,6 +425,17 @@ impl Repair {
     }
 }
 
+/// Whether a gated stage goes on after rounds that each expanded `recent[i].0` safe
+/// intervals and removed `recent[i].1` conflicts: until [`YIELD_ROUNDS`] rounds are in,
+/// and then while they cost at most [`YIELD_INTERVALS`] per conflict removed.
+fn still_pays(recent: &VecDeque<(u64, u64)>) -> bool {
+    if recent.len() < YIELD_ROUNDS {
+        return true;
+    }
+    let (spent, removed) = recent.iter().fold((0, 0), |(s, r), &(a, b)| (s + a, r + b));
+    spent <= YIELD_INTERVALS * removed
+}
+
 /// Replans `members` one after the other in their order, each against `cat` and `safe`'s
 /// table (the node's paths as the round found them, with the members replanned before
 /// it): first by the safe-interval search, for a path that collides with nobody in the
@@ -505,5 +513,23 @@ fn safe_path(safe: &mut Safety, p: &Problem, a: usize, cons: &ConstraintSet, bou
             Some(path)
         }
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_gated_stage_stops_once_its_rounds_cost_too_much_per_conflict() {
+        let rounds = |each: (u64, u64), n: usize| -> VecDeque<(u64, u64)> { std::iter::repeat_n(each, n).collect() };
+        let costly = (YIELD_INTERVALS * 10 + 1, 10);
+        assert!(still_pays(&rounds(costly, YIELD_ROUNDS - 1)), "judged only on a full window");
+        assert!(!still_pays(&rounds(costly, YIELD_ROUNDS)));
+        assert!(still_pays(&rounds((YIELD_INTERVALS * 10, 10), YIELD_ROUNDS)), "at the limit");
+        assert!(!still_pays(&rounds((1, 0), YIELD_ROUNDS)), "rounds that removed nothing");
+        let mut mixed = rounds(costly, YIELD_ROUNDS - 1);
+        mixed.push_back((0, 1000));
+        assert!(still_pays(&mixed), "one round that removed many pays for the window");
     }
 }
