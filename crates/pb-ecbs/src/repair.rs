@@ -185,6 +185,14 @@ impl Repair {
         expanded: u64,
         budget: &Budget,
     ) -> Result<(), Stop> {
+        self.cat.clear();
+        for path in &node.paths {
+            self.cat.add_path(path);
+        }
+        for mut copy in self.cats.each() {
+            copy.clone_from(&self.cat);
+        }
+        self.rebuild_tables(node);
         // Safe paths alone first; the penalized search, far costlier in a crowd, then
         // comes in for the conflicts they leave. Safe paths alone must pay their way.
         let mut out = self.rounds(node, lb_min, workers, None, effort.is_none(), expanded, budget);
@@ -195,7 +203,8 @@ impl Repair {
         out
     }
 
-    /// One stage of [`Repair::run`]: rounds until the node is conflict-free, the stage's
+    /// One stage of [`Repair::run`], on the tables as the stage before left them (equal
+    /// to the node's paths): rounds until the node is conflict-free, the stage's
     /// patience ran out, or the budget says stop, and with `gated` also when the rounds
     /// stop paying ([`YIELD_INTERVALS`]). Without `effort` (the first stage), a member
     /// the safe-interval search does not plan keeps its path ([`plan_group`]).
@@ -211,14 +220,6 @@ impl Repair {
         budget: &Budget,
     ) -> Result<(), Stop> {
         let threshold = threshold_of(self.problem.w, lb_min);
-        self.cat.clear();
-        for path in &node.paths {
-            self.cat.add_path(path);
-        }
-        for mut copy in self.cats.each() {
-            copy.clone_from(&self.cat);
-        }
-        self.rebuild_tables(node);
         let mut misses = 0u64;
         // per round: (safe intervals expanded, conflicts removed)
         let mut recent: VecDeque<(u64, u64)> = VecDeque::new();
@@ -294,7 +295,7 @@ impl Repair {
     }
 
     /// Every thread's reservation table, made afresh from the node's paths (at the start
-    /// of a repair's rounds).
+    /// of a repair; the rounds keep them equal to the node's paths).
     fn rebuild_tables(&mut self, node: &HlNode) {
         let table = table_of(self.problem.instance.grid.num_cells(), &node.paths);
         for mut s in self.safe.each() {
