@@ -43,7 +43,7 @@ pub struct Reservations {
     pub(crate) horizon: u32,
     /// The states that two or more paths share ([`Reservations::insert_crossing`]):
     /// `(cell, t) ->` every agent there with its [`step_code`]; the state itself holds
-    /// the last one of them.
+    /// the lowest-numbered of them, whatever the order they came and went in.
     crossing: HashMap<u64, Vec<(u32, u64)>>,
 }
 
@@ -204,7 +204,8 @@ impl Reservations {
     /// table: the plan of a search node that still has conflicts, which a safe-interval
     /// search plans a few agents against (PB-ECBS's group repair). A state two agents
     /// share is taken until both have left; it answers [`Reservations::occupant`] and
-    /// the swap test with the one that came last. Resting cells stay one agent's (goals
+    /// the swap test with the lowest-numbered agent there, so the answers depend on who
+    /// is in the table and not on the order of the insertions and removals. Resting cells stay one agent's (goals
     /// are distinct).
     pub fn insert_crossing(&mut self, agent: u32, path: &[Cell]) {
         self.put(agent, path, false);
@@ -224,17 +225,20 @@ impl Reservations {
         self.room_until(end);
         for (t, &c) in path[..end].iter().enumerate() {
             let t = t as u32;
+            // the agent the state holds, with its move
+            let mut held = (agent, step_code(c, path[t as usize + 1]));
             if !exclusive && self.bit(c, t) {
                 let there = (self.mover(c, t).unwrap_or(NOBODY), self.code(c, t));
                 let all = self.crossing.entry(state_key(c, t)).or_insert_with(|| vec![there]);
-                all.push((agent, step_code(c, path[t as usize + 1])));
+                all.push(held);
+                held = *all.iter().min().expect("a shared state has two agents or more");
             }
-            self.set_state(c, t, Some(path[t as usize + 1]));
+            self.set_code(c, t, Some(held.1));
             let until = &mut self.until[c.idx()];
             *until = (*until).max(t + 1);
             let prev = match self.slot(c, t) {
-                Some(e) => std::mem::replace(e, agent),
-                None => self.moving.insert(state_key(c, t), agent).unwrap_or(NOBODY),
+                Some(e) => std::mem::replace(e, held.0),
+                None => self.moving.insert(state_key(c, t), held.0).unwrap_or(NOBODY),
             };
             debug_assert!(!exclusive || prev == NOBODY, "vertex conflict at {c:?}, t = {t}");
         }
@@ -284,14 +288,14 @@ impl Reservations {
     }
 
     /// Takes `agent` out of the shared state `(cell, t)`, if it is one of its agents:
-    /// the state then holds the last of the others, and stops being shared when one is
-    /// left. `false`: the state is not shared by `agent`.
+    /// the state then holds the lowest-numbered of the others, and stops being shared
+    /// when one is left. `false`: the state is not shared by `agent`.
     fn leave_crossing(&mut self, agent: u32, cell: Cell, t: u32) -> bool {
         let key = state_key(cell, t);
         let Some(all) = self.crossing.get_mut(&key) else { return false };
         let Some(i) = all.iter().position(|&(a, _)| a == agent) else { return false };
         all.remove(i);
-        let (last, code) = *all.last().expect("a shared state has two agents or more");
+        let (last, code) = *all.iter().min().expect("a shared state has two agents or more");
         if all.len() == 1 {
             self.crossing.remove(&key);
         }

@@ -59,36 +59,50 @@ fn table_answers_who_is_where_and_forgets_removed_paths() {
 
 #[test]
 fn a_table_of_crossing_paths_keeps_a_shared_state_until_all_have_left() {
-    // Two paths through (1,0) at t = 1 (the repair's table of a plan with conflicts), one
-    // of them hashed (window 1): a shared state answers with the agent that came last and
-    // stays taken until every agent there has left, with the move of the one left.
+    // Paths that share states (the repair's table of a plan with conflicts), one of them
+    // hashed (window 1): a shared state answers with its lowest-numbered agent and stays
+    // taken until every agent there has left, and the answers do not depend on the
+    // order of the insertions and removals.
     let grid = Grid::from_ascii("...\n...");
-    for window in [1, 4] {
-        let mut table = Reservations::new(grid.num_cells(), window);
-        let a = cells(&grid, &[(0, 0), (1, 0), (2, 0)]);
-        let b = cells(&grid, &[(1, 1), (1, 0), (1, 1), (0, 1)]);
-        let c = cells(&grid, &[(2, 1), (2, 1), (1, 1), (1, 0), (0, 0)]);
-        table.insert_crossing(0, &a);
-        table.insert_crossing(1, &b);
-        assert_eq!(table.occupant(a[1], 1), Some(1), "the later agent");
-        assert!(table.blocked(b[2], a[1], 1), "1 moves (1,0) -> (1,1) at 1");
-        table.remove(1, &b);
-        assert_eq!(table.occupant(a[1], 1), Some(0), "held by the agent that stays");
-        assert!(table.blocked(a[2], a[1], 1), "0 moves (1,0) -> (2,0) at 1");
-        assert!(!table.blocked(b[2], a[1], 1), "nobody moves (1,0) -> (1,1) any more");
-        table.insert_crossing(1, &b);
-        table.insert_crossing(2, &c);
-        assert_eq!(table.occupant(b[2], 2), Some(2), "a second shared state");
-        table.remove(0, &a);
-        table.remove(2, &c);
-        assert_eq!(table.occupant(a[1], 1), Some(1));
-        assert_eq!(table.occupant(b[2], 2), Some(1));
-        table.remove(1, &b);
+    let a = cells(&grid, &[(0, 0), (1, 0), (2, 0)]);
+    let b = cells(&grid, &[(1, 1), (1, 0), (1, 1), (0, 1)]);
+    let c = cells(&grid, &[(2, 1), (2, 1), (1, 1), (1, 0), (0, 0)]);
+    let all: Vec<Cell> = (0..grid.num_cells()).map(|i| Cell(i as u32)).collect();
+    let answers = |table: &Reservations| {
+        let mut out = Vec::new();
         for t in 0..6 {
-            for cell in (0..grid.num_cells()).map(|i| Cell(i as u32)) {
-                assert_eq!(table.occupant(cell, t), None, "{cell:?} at {t}");
+            for &from in &all {
+                out.push((
+                    table.occupant(from, t),
+                    all.iter().map(|&to| table.blocked(from, to, t)).collect::<Vec<_>>(),
+                ));
             }
         }
+        out
+    };
+    for window in [1, 4] {
+        let mut table = Reservations::new(grid.num_cells(), window);
+        table.insert_crossing(1, &b);
+        table.insert_crossing(0, &a);
+        assert_eq!(table.occupant(a[1], 1), Some(0), "the lowest-numbered agent");
+        assert!(table.blocked(a[2], a[1], 1), "0 moves (1,0) -> (2,0) at 1");
+        let mut other = Reservations::new(grid.num_cells(), window);
+        other.insert_crossing(0, &a);
+        other.insert_crossing(2, &c);
+        other.insert_crossing(1, &b);
+        other.remove(2, &c);
+        assert_eq!(answers(&other), answers(&table), "the same paths in another order");
+        table.remove(0, &a);
+        assert_eq!(table.occupant(a[1], 1), Some(1), "held by the agent that stays");
+        assert!(table.blocked(b[2], a[1], 1), "1 moves (1,0) -> (1,1) at 1");
+        assert!(!table.blocked(a[2], a[1], 1), "nobody moves (1,0) -> (2,0) any more");
+        table.insert_crossing(2, &c);
+        assert_eq!(table.occupant(b[2], 2), Some(1), "a second shared state");
+        table.remove(1, &b);
+        assert_eq!(table.occupant(b[2], 2), Some(2));
+        assert_eq!(table.occupant(a[1], 1), None);
+        table.remove(2, &c);
+        assert!(answers(&table).iter().all(|(who, blocked)| who.is_none() && !blocked.contains(&true)), "empty");
         assert!(table.bytes() > 0);
     }
 }
