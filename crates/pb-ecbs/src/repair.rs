@@ -332,6 +332,10 @@ impl Repair {
             node.conflicts.iter().filter(|c| mark[c.a as usize] == gid || mark[c.b as usize] == gid).count();
         let old: Vec<SharedPath> = members.iter().map(|&a| node.paths[a as usize].clone()).collect();
         for (&a, path) in members.iter().zip(paths) {
+            // a member the first stage left as it was keeps its shared path
+            if *path == *node.paths[a as usize] {
+                continue;
+            }
             self.cat.remove_path(&node.paths[a as usize]);
             self.cat.add_path(&path);
             node.paths[a as usize] = path.into();
@@ -342,10 +346,14 @@ impl Repair {
             node.conflicts.retain(|c| mark[c.a as usize] != gid && mark[c.b as usize] != gid);
             node.conflicts.extend(new_conflicts);
             node.cost = cost;
-            kept.extend(members.iter().zip(old).map(|(&a, o)| (a, o, node.paths[a as usize].clone())));
+            let changed = members.iter().zip(old).filter(|(a, o)| !Arc::ptr_eq(o, &node.paths[**a as usize]));
+            kept.extend(changed.map(|(&a, o)| (a, o, node.paths[a as usize].clone())));
             true
         } else {
             for (&a, path) in members.iter().zip(old) {
+                if Arc::ptr_eq(&path, &node.paths[a as usize]) {
+                    continue;
+                }
                 self.cat.remove_path(&node.paths[a as usize]);
                 self.cat.add_path(&path);
                 node.paths[a as usize] = path;
