@@ -100,8 +100,9 @@ struct Tally {
     runs_with_target_splits: u64,
     corridor_splits: u64,
     runs_with_corridor_splits: u64,
-    /// DP-ECBS and PB-ECBS runs with reasoning on, those solved, and their splits
-    /// (`stats.target_splits`, `stats.corridor_splits`).
+    /// DP-ECBS and PB-ECBS runs with reasoning on, on instances the exact solver solved,
+    /// those of them solved, and the splits of all parallel runs (`stats.target_splits`,
+    /// `stats.corridor_splits`).
     parallel_runs: u64,
     parallel_solved: u64,
     dp_target_splits: u64,
@@ -196,8 +197,10 @@ fn check_case(case: &Case, reasoning: Reasoning, tally: &RefCell<Tally>) -> Resu
             let r = spec.build().expect("a valid spec").solve(&inst, &Budget::unlimited().with_expansions(cap));
             check(&inst, algo.name(), w, &r.outcome, r.stats.lb, opt)?;
             let mut t = tally.borrow_mut();
-            t.parallel_runs += 1;
-            t.parallel_solved += u64::from(r.outcome.solution().is_some());
+            if opt.is_some() {
+                t.parallel_runs += 1;
+                t.parallel_solved += u64::from(r.outcome.solution().is_some());
+            }
             match algo {
                 Algo::DpEcbs => {
                     t.dp_target_splits += r.stats.target_splits;
@@ -233,19 +236,19 @@ fn runner(cases: u32) -> TestRunner {
     test_support::fresh_runner(cases)
 }
 
-/// Runs [`check_case`] with `reasoning` on `cases` cases of `strategy`, and asks each
+/// Runs [`check_case`] with `reasoning` on the cases `runner` draws from `strategy`, and asks each
 /// solver for at least `min_splits.0` target splits when target reasoning is on,
 /// `min_splits.1` corridor splits when corridor reasoning is and `min_splits.2` rectangle
 /// splits when rectangle reasoning is.
 fn check_all(
     name: &str,
     strategy: impl Strategy<Value = Case>,
-    cases: u32,
+    mut runner: TestRunner,
     reasoning: Reasoning,
     min_splits: (u64, u64, u64),
 ) {
     let tally = RefCell::new(Tally::default());
-    let result = runner(cases).run(&strategy, |case| check_case(&case, reasoning, &tally));
+    let result = runner.run(&strategy, |case| check_case(&case, reasoning, &tally));
     let mut t = tally.into_inner();
     t.false_results = u64::from(result.is_err());
     test_support::settle(&format!("{reasoning:?}, {name}"), &t, result);
@@ -264,7 +267,13 @@ fn check_all(
             assert!(n >= min, "{what} reasoning fired {n} times in {solver}: {t:?}");
         }
     }
-    assert!(t.parallel_solved * 10 >= t.parallel_runs * 7, "the parallel solvers solve most runs: {t:?}");
+    let unsolved = (t.parallel_runs - t.parallel_solved) as f64 / t.parallel_runs.max(1) as f64;
+    assert!(
+        unsolved <= MAX_CAPPED_SHARE,
+        "{} of {} parallel runs on solvable instances unsolved: {t:?}",
+        t.parallel_runs - t.parallel_solved,
+        t.parallel_runs
+    );
     let share = t.serial_capped as f64 / t.serial_runs.max(1) as f64;
     assert!(share <= MAX_CAPPED_SHARE, "{} of {} runs hit the cap: {t:?}", t.serial_capped, t.serial_runs);
     let lost = t.lost as f64 / t.serial_runs.max(1) as f64;
@@ -274,27 +283,27 @@ fn check_all(
 /// Maps with corridors, pockets and goals in the way.
 #[test]
 fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, TARGET, (100, 0, 0));
+    check_all("built maps", built_cases(), runner(200), TARGET, (100, 0, 0));
 }
 
 /// Random tiny maps, 1-3 agents anywhere (some infeasible).
 #[test]
 fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 200, TARGET, (10, 0, 0));
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), runner(200), TARGET, (10, 0, 0));
 }
 
 /// Corridor reasoning alone on the maps with corridors.
 #[test]
 fn corridor_reasoning_keeps_the_bounds_on_corridor_maps() {
-    check_all("built maps", built_cases(), 200, CORRIDOR, (0, 20, 0));
+    check_all("built maps", built_cases(), runner(200), CORRIDOR, (0, 20, 0));
 }
 
 /// Both reasonings on the maps with corridors and on random tiny maps.
 #[test]
 fn target_and_corridor_reasoning_keep_the_bounds() {
-    check_all("built maps", built_cases(), 150, BOTH, (50, 20, 0));
+    check_all("built maps", built_cases(), runner(150), BOTH, (50, 20, 0));
     // corridors are rare on random tiny maps: the split fires in a few runs, or none
-    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), 100, BOTH, (10, 0, 0));
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), runner(100), BOTH, (10, 0, 0));
 }
 
 /// DP-ECBS's default portfolio on 2 and 3 threads (no reasoning flag given: the odd
@@ -397,9 +406,11 @@ fn crossing_cases() -> impl Strategy<Value = Case> {
 /// corridors and random tiny maps.
 #[test]
 fn rectangle_reasoning_keeps_the_bounds() {
-    check_all("crossing lanes", crossing_cases(), 60, RECTANGLE, (0, 0, 20));
-    check_all("crossing lanes", crossing_cases(), 30, ALL, (0, 0, 5));
-    check_all("built maps", built_cases(), 40, ALL, (5, 2, 0));
+    check_all("crossing lanes", crossing_cases(), runner(60), RECTANGLE, (0, 0, 20));
+    check_all("crossing lanes", crossing_cases(), runner(30), ALL, (0, 0, 5));
+    // 40 cases fire the corridor split about 2-5 times and a fresh sample now and then
+    // once: a fixed sample (the corridor tests above draw 200 fresh ones)
+    check_all("built maps", built_cases(), test_support::seeded_runner(40, 7), ALL, (5, 2, 0));
 }
 
 /// Two agents cross an open 9x9 room at right angles, agent 0 from (0, 4) to (8, 7) and

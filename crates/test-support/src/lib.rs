@@ -147,6 +147,17 @@ pub fn fresh_runner(cases: u32) -> proptest::test_runner::TestRunner {
     })
 }
 
+/// A proptest runner of `cases` cases from the fixed seed `seed`: the same cases on every
+/// run, for a property whose tally is checked against thresholds that a small fresh
+/// sample would miss now and then. No failure file, at most 100 shrinks.
+pub fn seeded_runner(cases: u32, seed: u64) -> proptest::test_runner::TestRunner {
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let config = Config { cases, failure_persistence: None, max_shrink_iters: 100, ..Config::default() };
+    let mut bytes = [0u8; 32];
+    bytes[..8].copy_from_slice(&seed.to_le_bytes());
+    TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &bytes))
+}
+
 /// The end of a property test that tallies what it saw: prints the tally under `what`,
 /// then fails the test if the property failed.
 pub fn settle<T: std::fmt::Debug, E: std::fmt::Display>(what: &str, tally: &T, result: Result<(), E>) {
