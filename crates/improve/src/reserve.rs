@@ -202,7 +202,7 @@ impl Reservations {
 
     /// Adds `agent` on `path` (non-empty), which may conflict with the paths in the
     /// table: the plan of a search node that still has conflicts, which a safe-interval
-    /// search plans a few agents against (PB-ECBS's group repair). A state two agents
+    /// search plans a few agents against (PB-ECBS's root and group repair). A state two agents
     /// share is taken until both have left; it answers [`Reservations::occupant`] and
     /// the swap test with the lowest-numbered agent there, so the answers depend on who
     /// is in the table and not on the order of the insertions and removals. Resting cells stay one agent's (goals

@@ -27,6 +27,22 @@ pub fn plan_in_batches(
     cat: &mut Cat,
     batch: usize,
     plan: impl Fn(usize, &Cat) -> Result<Found, Failure> + Sync,
+    after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
+) -> Result<Vec<Found>, Failure> {
+    plan_in_batches_settled(order, cat, batch, plan, |_, found, _| found, after_batch)
+}
+
+/// [`plan_in_batches`] with a serial step between a batch's searches and the table:
+/// `settle(a, found, cat)` takes each of the batch's results in `order`, with `cat`
+/// holding every path before it (the earlier batches' and this batch's before `a`), and
+/// gives the path that is kept (the caller may plan the agent again against what the
+/// batch planned before it). It must keep the path's bound and `lb` valid.
+pub fn plan_in_batches_settled(
+    order: &[usize],
+    cat: &mut Cat,
+    batch: usize,
+    plan: impl Fn(usize, &Cat) -> Result<Found, Failure> + Sync,
+    mut settle: impl FnMut(usize, Found, &Cat) -> Found,
     mut after_batch: impl FnMut(&Cat, &[Found]) -> Result<(), Failure>,
 ) -> Result<Vec<Found>, Failure> {
     let n = order.len();
@@ -39,8 +55,8 @@ pub fn plan_in_batches(
     for chunk in order.chunks(batch) {
         let frozen = &*cat;
         let found: Vec<Result<Found, Failure>> = chunk.par_iter().with_max_len(1).map(|&a| plan(a, frozen)).collect();
-        for f in found {
-            let f = f?;
+        for (&a, f) in chunk.iter().zip(found) {
+            let f = settle(a, f?, cat);
             cat.add_path(&f.path);
             out.push(f);
         }
@@ -148,6 +164,29 @@ mod tests {
         }
         assert_eq!(s.plan_all(1, 2), serial);
         assert_ne!(s.plan_all(32, 2), serial, "one batch of all agents sees no one: some path differs");
+    }
+
+    /// `settle` sees each result in planning order with the CAT holding every path
+    /// before it, this batch's included, and what it returns is what the table and the
+    /// result hold: with batch 32 (one batch) and a settle that plans each agent again
+    /// against that CAT, the result is the serial root's (batch 1).
+    #[test]
+    fn settle_replans_against_the_batch_before_it() {
+        let s = Setup::new();
+        let mut search = FocalSearch::new();
+        let mut table = Cat::new(s.grid.num_cells());
+        let mut seen = Vec::new();
+        let never_stop = |_: &Cat, _: &[Found]| Ok(());
+        let plan = |a: usize, cat: &Cat| s.plan(&mut FocalSearch::new(), a, cat);
+        let settle = |a: usize, _: Found, cat: &Cat| {
+            assert_eq!(cat.len(), seen.len(), "the CAT holds the paths before agent {a}");
+            seen.push(a);
+            s.plan(&mut search, a, cat).unwrap()
+        };
+        let settled = plan_in_batches_settled(&s.order, &mut table, AGENTS, plan, settle, never_stop).unwrap();
+        assert_eq!(seen, s.order);
+        assert_eq!(table.len(), AGENTS);
+        assert_eq!(settled, s.plan_all(1, 2), "settled against the batch before it: the serial root");
     }
 
     #[test]

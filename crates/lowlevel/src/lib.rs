@@ -13,7 +13,7 @@ pub mod mdd;
 pub mod per_thread;
 
 pub use arrival::{Arrival, ArrivalQuery};
-pub use batch::plan_in_batches;
+pub use batch::{plan_in_batches, plan_in_batches_settled};
 pub use cat::{Cat, SyncedCat};
 pub use constraints::{Constraint, ConstraintSet};
 pub use dist::{DistTable, UNREACHABLE, build_all, sum_of_distances, table_bytes};

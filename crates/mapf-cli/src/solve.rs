@@ -390,6 +390,7 @@ mod tests {
             "--min-yield",
             "--root-order",
             "--root-penalty",
+            "--root-safe",
             "--repair-group",
             "--repair-window",
             "--ll-cap",
@@ -416,6 +417,7 @@ mod tests {
             pb_ecbs::DEFAULT_MIN_YIELD.to_string(),
             pb_ecbs::DEFAULT_ROOT_ORDER.name().to_string(),
             pb_ecbs::DEFAULT_ROOT_PENALTY.to_string(),
+            pb_ecbs::DEFAULT_ROOT_SAFE.to_string(),
             ecbs_serial::ecbs::DEFAULT_LL_EFFORT_CAP.to_string(),
             dp_ecbs::Distribution::default().name().to_string(),
         ] {

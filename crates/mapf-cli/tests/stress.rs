@@ -132,6 +132,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
         min_yield: [0.0, 0.5, 1.0][below(rng, 3) as usize],
         root_order: if below(rng, 2) == 0 { RootOrder::Index } else { RootOrder::Shortest },
         root_penalty: [0, 1, 8, 64][below(rng, 4) as usize],
+        root_safe: [0, 1, 64, 65_536][below(rng, 4) as usize],
         repair_group: [0, 1, 2, 8][below(rng, 4) as usize],
         repair_window: [1, 2, 8, 64][below(rng, 4) as usize],
         repair_penalty: [1, 8, 64][below(rng, 3) as usize],

@@ -118,10 +118,16 @@ pub struct PbFigures {
     /// Low-level searches and expansions of the root (built in parallel batches).
     pub root_searches: u64,
     pub root_ll_expanded: u64,
-    /// Root searches planned after the root turned dense (`PbConfig::root_penalty`):
-    /// with the penalized backstop.
+    /// Root agents planned after the root turned dense (`PbConfig::root_penalty`): their
+    /// focal searches take the penalized backstop (those the safe-interval search planned
+    /// count too).
     #[serde(default)]
     pub root_penalized: u64,
+    /// Root agents whose path the safe-interval search planned (`PbConfig::root_safe`):
+    /// a path that collides with none of the agents planned before its batch (and, once
+    /// replanned within its batch where it had to be and could, with none before it).
+    #[serde(default)]
+    pub root_safe: u64,
     /// Low-level expansions of the phase's searches (the parallel part).
     pub bypass_ll_expanded: u64,
     /// Popped nodes with `>= alpha` conflicts that skipped the phase because an earlier

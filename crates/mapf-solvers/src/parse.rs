@@ -13,6 +13,18 @@ use std::time::Duration;
 /// paths longer than 65535 steps and stop meaning `g + K/(K-1) * h`.
 pub const MAX_GREED: u32 = 65535;
 
+/// The largest `--root-safe`: a safe-interval search holds up to 8 nodes of 20 bytes
+/// per interval it may expand, so this keeps one search's scratch under about 2.7 GB.
+pub const MAX_ROOT_SAFE: u64 = 1 << 24;
+
+/// `--root-safe`: a whole number from 0 to [`MAX_ROOT_SAFE`].
+pub fn root_safe(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<u64>() {
+        Ok(n) if n <= MAX_ROOT_SAFE => Ok(n),
+        _ => Err(format!("must be a whole number from 0 to {MAX_ROOT_SAFE}, not '{s}'")),
+    }
+}
+
 /// A suboptimality bound: finite and `>= 1`.
 pub fn w(s: &str) -> Result<f64, String> {
     let w: f64 = s.trim().parse().map_err(|_| format!("w must be a number >= 1, not '{s}'"))?;

@@ -181,6 +181,12 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_penalty: Option<u32>,
 
+    /// pb-ecbs, pb-eecbs: each root search first tries for a path that collides with nobody planned before, within N safe intervals (0: never) [default: 65536]
+    #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
+          value_parser = parse::root_safe)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_safe: Option<u64>,
+
     /// pb-ecbs, pb-eecbs: when the search stalls, replan groups of up to N agents in conflict together (0: never) [default: 8]
     #[arg(long, value_name = "N", help_heading = TUNING, allow_negative_numbers = true,
           value_parser = parse::count_or_zero)]
@@ -255,6 +261,7 @@ impl Default for SolverSpec {
             root_cap: None,
             root_order: None,
             root_penalty: None,
+            root_safe: None,
             repair_group: None,
             repair_window: None,
             improve_threads: None,
@@ -318,6 +325,7 @@ impl SolverSpec {
             (opt("root-cap", self.root_cap), PB),
             (opt("root-order", self.root_order.map(RootOrder::name)), PB),
             (opt("root-penalty", self.root_penalty), PB),
+            (opt("root-safe", self.root_safe), PB),
             (opt("repair-group", self.repair_group), PB),
             (opt("repair-window", self.repair_window), PB),
         ]
@@ -364,6 +372,9 @@ impl SolverSpec {
         }
         if self.root_penalty.is_some_and(|k| k > parse::MAX_GREED) {
             return bad("--root-penalty", &format!("must be at most {}", parse::MAX_GREED));
+        }
+        if self.root_safe.is_some_and(|n| n > parse::MAX_ROOT_SAFE) {
+            return bad("--root-safe", &format!("must be at most {}", parse::MAX_ROOT_SAFE));
         }
         let improve_knobs = [
             self.improve_threads.map(|n| format!("--improve-threads {n}")),
@@ -452,6 +463,7 @@ impl SolverSpec {
                 min_yield: self.min_yield.unwrap_or(pb_ecbs::DEFAULT_MIN_YIELD),
                 root_order: self.root_order.unwrap_or(pb_ecbs::DEFAULT_ROOT_ORDER),
                 root_penalty: self.root_penalty.unwrap_or(pb_ecbs::DEFAULT_ROOT_PENALTY),
+                root_safe: self.root_safe.unwrap_or(pb_ecbs::DEFAULT_ROOT_SAFE),
                 repair_group: self
                     .repair_group
                     .map_or(pb_ecbs::DEFAULT_REPAIR_GROUP, |g| g.min(usize::MAX as u64) as usize),
@@ -550,6 +562,7 @@ mod tests {
             ("--algo auto --root-cap 0", "--root-cap 0"),
             ("--algo dp-ecbs --min-yield 0.25", "--min-yield 0.25"),
             ("--algo ecbs --root-order index", "--root-order index"),
+            ("--algo dp-ecbs --root-safe 0", "--root-safe 0"),
             ("--algo eecbs --threads 2", "--threads 2"),
             ("--algo eecbs --distribution portfolio", "--distribution portfolio"),
             ("--algo pb-eecbs --distribution portfolio", "--distribution portfolio"),
@@ -570,7 +583,7 @@ mod tests {
             assert_eq!(back.check().unwrap_err(), e);
         }
         let all =
-            parse("--algo pb-ecbs --threads 2 --alpha 4 --root-batch 1 --root-cap 0 --min-yield 0 --root-order index")
+            parse("--algo pb-ecbs --threads 2 --alpha 4 --root-batch 1 --root-cap 0 --min-yield 0 --root-order index --root-safe 0")
                 .unwrap();
         assert_eq!(all.build().unwrap().name(), "pb-ecbs");
         let dp = parse("--algo dp-ecbs --threads 3 --distribution random --seed 5").unwrap();
@@ -667,6 +680,7 @@ mod tests {
             ("algo = \"pb-ecbs\"\nmin_yield = 2.0", "--min-yield"),
             ("improve_s = -1.0", "--improve"),
             ("ll_greed = 70000", "--ll-greed"),
+            ("algo = \"pb-ecbs\"\nroot_safe = 99999999999", "--root-safe"),
         ] {
             let spec: SolverSpec = toml::from_str(text).unwrap();
             let e = spec.check().unwrap_err();
@@ -680,7 +694,15 @@ mod tests {
             assert!(e.contains(&format!("at most {MAX_THREADS} threads")), "{args}: {e}");
         }
         assert!(parse(&format!("--algo dp-ecbs --threads {MAX_THREADS}")).unwrap().check().is_ok());
-        for bad in ["--w 0.5", "--threads 0", "--threads -1", "--seed -1", "--ll-cap -1", "--min-yield 2"] {
+        for bad in [
+            "--w 0.5",
+            "--threads 0",
+            "--threads -1",
+            "--seed -1",
+            "--ll-cap -1",
+            "--min-yield 2",
+            "--root-safe 16777217",
+        ] {
             assert!(parse(bad).is_err(), "{bad}");
         }
         let e = parse("--seed -1").unwrap_err().to_string();

@@ -15,11 +15,13 @@ use crate::solver::RootOrder;
 use ecbs_serial::bypass::{self, Admission};
 use ecbs_serial::conflict::{conflicts_of, first_conflict, keep_earliest};
 use ecbs_serial::{BeforeExpand, Expander, HlNode, Problem, SharedPath};
+use improve::{Reservations, Safe, Sipp};
 use lowlevel::{
-    Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches,
+    Cat, Constraint, ConstraintSet, Failure, FocalSearch, Found, PerThread, Query, SyncedCat, plan_in_batches_settled,
     threshold_of,
 };
 use mapf_core::{Budget, Cell, PbFigures, Stop};
+use parking_lot::RwLock;
 use rayon::prelude::*;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -100,6 +102,27 @@ fn plan_on_worker(
     search.search(&query(p, agent, cons, cat, effort, budget))
 }
 
+/// The root's reservation table keeps this many timesteps in its dense part (at most
+/// `improve::reserve::DENSE_STATES` states); later states go to its hashed part.
+const ROOT_TABLE_WINDOW: usize = 256;
+
+/// Agent `a`'s shortest path at the root that collides with nobody in `table` (the
+/// batches planned before its own), within its bound `w * dist`, if the safe-interval
+/// search finds it within `cap` intervals. With no constraints at the root, the agent's
+/// lower bound is its distance, as the focal search's would be.
+fn root_safe_path(p: &Problem, a: usize, table: &Reservations, sipp: &mut Sipp, cap: u64) -> Option<Found> {
+    let (start, goal) = (p.instance.starts[a], p.instance.goals[a]);
+    let lb = p.dist[a].get(start);
+    let limit = u32::try_from(threshold_of(p.w, u64::from(lb))).unwrap_or(u32::MAX);
+    match sipp.search(&p.instance.grid, &p.dist[a], (start, goal), table, limit, cap) {
+        Safe::Path(path) => {
+            let cost = (path.len() - 1) as u32;
+            Some(Found { path, cost, lb, conflicts: 0 })
+        }
+        Safe::GaveUp | Safe::NoPath => None,
+    }
+}
+
 /// Low-level expansions of the workers' searches so far.
 fn workers_expanded(workers: &PerThread<Worker>) -> u64 {
     workers.each().map(|w| w.search.counters.expanded).sum()
@@ -133,6 +156,9 @@ pub struct PhaseParams {
     /// Penalty per conflict of the root's backstop once the root is dense (0: never
     /// switch; see `build_root`).
     pub root_penalty: u32,
+    /// Intervals a root search's safe-interval search may expand before the agent goes
+    /// to the focal search (0: no safe-interval search; see `build_root`).
+    pub root_safe: u64,
     pub repair: RepairParams,
 }
 
@@ -188,6 +214,7 @@ pub struct ParallelBypass {
     root_cap: Option<u64>,
     root_order: RootOrder,
     root_penalty: u32,
+    root_safe: u64,
     min_yield: f64,
     /// Whether every phase so far adopted at least `min_yield` of its candidates.
     paying: bool,
@@ -226,6 +253,7 @@ impl ParallelBypass {
             root_cap: params.root_cap,
             root_order: params.root_order,
             root_penalty: params.root_penalty,
+            root_safe: params.root_safe,
             // NaN counts as 0 (never skip).
             min_yield: if params.min_yield.is_nan() { 0.0 } else { params.min_yield.clamp(0.0, 1.0) },
             paying: true,
@@ -272,7 +300,29 @@ impl ParallelBypass {
         // backstops so far after each of the last `DENSE_WINDOW` batches, and before them
         let mut recent: VecDeque<u64> = VecDeque::from([0]);
         let mut dense_from = None;
+        // every start reaches its goal (`precheck`)
+        let to_go: Vec<u32> = (0..n).map(|a| p.dist[a].get(p.instance.starts[a])).collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        if self.root_order == RootOrder::Shortest {
+            // stable: ties keep index order
+            order.sort_by_key(|&a| to_go[a]);
+        }
+        // The safe-first root: a reservation table of the batches before, which the
+        // batches' safe-interval searches read and `check` adds each batch to.
+        let safe_cap = self.root_safe;
+        let cells = p.instance.grid.num_cells();
+        let reserved = RwLock::new(Reservations::new(if safe_cap > 0 { cells } else { 1 }, ROOT_TABLE_WINDOW));
+        let sipps = PerThread::new(if safe_cap > 0 { workers.len() } else { 1 }, Sipp::new);
+        // whether agent `a`'s current root path came from the safe-interval search
+        let from_safe: Vec<AtomicBool> =
+            (0..if safe_cap > 0 { n } else { 0 }).map(|_| AtomicBool::new(false)).collect();
         let plan = |a: usize, cat: &Cat| {
+            if safe_cap > 0
+                && let Some(found) = root_safe_path(&p, a, &reserved.read(), &mut sipps.mine(), safe_cap)
+            {
+                from_safe[a].store(true, Ordering::Relaxed);
+                return Ok(found);
+            }
             let effort = if dense.load(Ordering::Relaxed) { dense_effort } else { sparse };
             plan_on_worker(workers, &p, a, &[], cat, effort, budget)
         };
@@ -290,24 +340,38 @@ impl ParallelBypass {
             }
             let held = || {
                 let paths: usize = done.iter().map(|f| f.path.len() * std::mem::size_of::<Cell>()).sum();
-                p.fixed_bytes() + (paths + cat.bytes()) as u64 + workers_bytes(workers)
+                let safe = if safe_cap > 0 { reserved.read().bytes() } else { 0 };
+                p.fixed_bytes() + (paths + cat.bytes() + safe) as u64 + workers_bytes(workers)
             };
             budget.check_held(0, held).map_err(Failure::Stopped)
         };
-        // every start reaches its goal (`precheck`)
-        let to_go: Vec<u32> = (0..n).map(|a| p.dist[a].get(p.instance.starts[a])).collect();
-        let mut order: Vec<usize> = (0..n).collect();
-        if self.root_order == RootOrder::Shortest {
-            // stable: ties keep index order
-            order.sort_by_key(|&a| to_go[a]);
-        }
         let mut table = Cat::new(p.instance.grid.num_cells());
         // Every path moves at least its distance, and most paths are about that long:
         // sized once, the table does not grow and rehash between batches (the serial part).
         let reachable = to_go.iter().filter(|&&d| d != lowlevel::UNREACHABLE).map(|&d| d as usize);
         let (longest, moves) = reachable.fold((0, 0), |(l, m), d| (l.max(d + 1), m + d));
         table.reserve(longest, moves);
-        let found = plan_in_batches(&order, &mut table, self.root_batch, plan, check)?;
+        // A safe path that avoided the batches before its own but not an agent before it
+        // in its batch is planned again, serially, against all of them. (A focal path is
+        // an agent's whose safe-interval search already failed against the batches
+        // before: it is not tried again.)
+        let settle = |a: usize, found: Found, _: &Cat| {
+            if safe_cap == 0 {
+                return found;
+            }
+            let mut table = reserved.write();
+            let mut found = found;
+            if from_safe[a].load(Ordering::Relaxed)
+                && !table.admits(&found.path)
+                && let Some(again) = root_safe_path(&p, a, &table, &mut sipps.mine(), safe_cap)
+            {
+                found = again;
+            }
+            table.insert_crossing(a as u32, &found.path);
+            found
+        };
+        let found = plan_in_batches_settled(&order, &mut table, self.root_batch, plan, settle, check)?;
+        self.counters.root_safe = from_safe.iter().filter(|f| f.load(Ordering::Relaxed)).count() as u64;
         self.counters.root_penalized = dense_from.map_or(0, |d| (n - d) as u64);
         let lbs: Vec<u32> = found.iter().map(|f| f.lb).collect();
         let paths: Vec<SharedPath> = found.into_iter().map(|f| f.path.into()).collect();

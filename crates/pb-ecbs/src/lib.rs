@@ -37,9 +37,11 @@
 //! when the node is conflict-free, or when the deadline or cancel flag says stop. The
 //! node's `lbs` and `lb` stay as they are: bypass paths satisfy the node's constraints,
 //! so its lower bounds remain valid. The root is planned in parallel batches
-//! (`root_batch`), shortest agents first (`root_order`), with `root_effort_cap` (by
-//! default the low-level cap); once its table is dense, its searches take a penalized
-//! backstop (`root_penalty`).
+//! (`root_batch`), shortest agents first (`root_order`): each agent first by
+//! safe-interval search for a path that collides with nobody planned before it
+//! (`root_safe`), and failing that by the focal search with `root_effort_cap` (by
+//! default the low-level cap); once its table is dense, those searches take a
+//! penalized backstop (`root_penalty`).
 //!
 //! When the search stalls (the fewest conflicts of the popped nodes stop falling), the
 //! popped node goes through a *group repair* ([`repair`], after MAPF-LNS2): groups of
@@ -59,5 +61,5 @@ pub mod solver;
 pub use solver::{
     DEFAULT_ALPHA, DEFAULT_BATCH, DEFAULT_GREED, DEFAULT_MIN_YIELD, DEFAULT_REPAIR_GROUP, DEFAULT_REPAIR_PENALTY,
     DEFAULT_REPAIR_WINDOW, DEFAULT_ROOT_BATCH, DEFAULT_ROOT_EFFORT_CAP, DEFAULT_ROOT_ORDER, DEFAULT_ROOT_PENALTY,
-    PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
+    DEFAULT_ROOT_SAFE, PbConfig, PbEcbs, RootOrder, WINDOWS_PER_THREAD,
 };

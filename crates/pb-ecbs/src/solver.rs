@@ -40,6 +40,9 @@ pub const DEFAULT_GREED: u32 = 33;
 /// The default [`PbConfig::root_penalty`]. See `docs/pb-ecbs.md`, "Dense roots".
 pub const DEFAULT_ROOT_PENALTY: u32 = 8;
 
+/// The default [`PbConfig::root_safe`]. See `docs/pb-ecbs.md`, "The safe-first root".
+pub const DEFAULT_ROOT_SAFE: u64 = 65_536;
+
 /// The default [`PbConfig::repair_group`]. See `docs/pb-ecbs.md`, "Group repair".
 pub const DEFAULT_REPAIR_GROUP: usize = 8;
 
@@ -122,6 +125,12 @@ pub struct PbConfig {
     /// (`lowlevel::Query::backstop_penalty`) after a few thousand expansions without a
     /// goal. `0`: never (every root search as serial ECBS's).
     pub root_penalty: u32,
+    /// The safe-first root: each root search first tries the safe-interval search
+    /// (`improve::Sipp`) for a path that collides with none of the batches before its
+    /// own, within the agent's bound, expanding at most this many intervals; failing
+    /// that, the focal search plans it as before. `0`: the focal search only. See
+    /// `docs/pb-ecbs.md`, "The safe-first root".
+    pub root_safe: u64,
     /// The most agents the group repair replans together (`0`: never repair). The
     /// repair runs on the popped node when the search has stalled: see
     /// `docs/pb-ecbs.md`, "Group repair".
@@ -147,6 +156,7 @@ impl Default for PbConfig {
             min_yield: DEFAULT_MIN_YIELD,
             root_order: DEFAULT_ROOT_ORDER,
             root_penalty: DEFAULT_ROOT_PENALTY,
+            root_safe: DEFAULT_ROOT_SAFE,
             repair_group: DEFAULT_REPAIR_GROUP,
             repair_window: DEFAULT_REPAIR_WINDOW,
             repair_penalty: DEFAULT_REPAIR_PENALTY,
@@ -226,6 +236,7 @@ fn run(c: &PbConfig, tables: Tables<'_>, budget: &Budget, stats: &mut Stats, thr
         min_yield: c.min_yield,
         root_order: c.root_order,
         root_penalty: c.root_penalty,
+        root_safe: c.root_safe,
         repair: RepairParams { group: c.repair_group, window: c.repair_window, penalty: c.repair_penalty },
     };
     let mut hook = ParallelBypass::new(problem, params);

@@ -1,8 +1,10 @@
 //! PB-ECBS on random tiny instances against the exact solver (docs/design.md sections 1, 2 and 4): every solution valid, `LB <= OPT`, `SOC <= w * OPT`,
 //! `SOC <= w * LB`, no solution of an infeasible instance and no `Infeasible` verdict on
 //! a solvable one, for w in {1.0, 1.2, 2.0} and 1, 2 and 3 threads, which must all give
-//! the same result. The bypass phase is forced on (`alpha = 1`, small batches) so that
-//! tiny instances exercise it. Expansion caps only, never the clock.
+//! the same result, with the safe-first root and with the focal root. The bypass phase is
+//! forced on (`alpha = 1`, small batches) so that tiny instances exercise it (the focal
+//! root's runs count how often it ran: a safe-first root leaves few conflicts on tiny
+//! maps). Expansion caps only, never the clock.
 
 use ecbs_serial::EcbsConfig;
 use mapf_core::validate::validate;
@@ -23,13 +25,14 @@ const CASES: u32 = 500;
 /// splitting is exponential on a few 3-agent shuffles; see ecbs-serial's properties).
 const MAX_CAPPED_SHARE: f64 = 0.03;
 
-fn pb(w: f64, threads: usize, batch: usize) -> PbEcbs {
+fn pb(w: f64, threads: usize, batch: usize, root_safe: u64) -> PbEcbs {
     PbEcbs::new(PbConfig {
         ecbs: EcbsConfig { w, ..PbConfig::default().ecbs },
         threads,
         alpha: 1,
         windows: Some(3),
         batch,
+        root_safe,
         ..PbConfig::default()
     })
 }
@@ -60,17 +63,27 @@ fn check_case(case: &Case, tally: &mut Tally) -> Result<(), TestCaseError> {
     };
     let budget = Budget::unlimited().with_expansions(if opt.is_some() { CAP } else { SMALL_CAP });
     for w in [1.0, 1.2, 2.0] {
-        for batch in [1, 3] {
-            let mut solver = pb(w, 1, batch);
+        for (batch, root_safe) in [1, 3].into_iter().flat_map(|b| [0, pb_ecbs::DEFAULT_ROOT_SAFE].map(|r| (b, r))) {
+            let mut solver = pb(w, 1, batch, root_safe);
             let r = solver.solve(&inst, &budget);
             let c = r.stats.pb.clone().unwrap_or_default();
-            tally.phase_runs += u64::from(c.phases > 0);
-            tally.adopted += c.accepted;
-            for threads in [2, 3] {
-                let other = pb(w, threads, batch).solve(&inst, &budget);
-                prop_assert_eq!(key(&other), key(&r), "w {} batch {}: {} threads differ from 1", w, batch, threads);
+            if root_safe == 0 {
+                tally.phase_runs += u64::from(c.phases > 0);
+                tally.adopted += c.accepted;
             }
-            let tag = format!("w {w} batch {batch}");
+            for threads in [2, 3] {
+                let other = pb(w, threads, batch, root_safe).solve(&inst, &budget);
+                prop_assert_eq!(
+                    key(&other),
+                    key(&r),
+                    "w {} batch {} root_safe {}: {} threads differ from 1",
+                    w,
+                    batch,
+                    root_safe,
+                    threads
+                );
+            }
+            let tag = format!("w {w} batch {batch} root_safe {root_safe}");
             match (&r.outcome, opt) {
                 (Outcome::Solved(sol), Some(opt)) => {
                     let v = validate(&inst, sol);

@@ -61,6 +61,7 @@ fn phase_off_is_exactly_serial_ecbs() {
                         root_batch: 1,
                         root_order: RootOrder::Index,
                         root_penalty: 0,
+                        root_safe: 0,
                         ..config(w, threads)
                     };
                     let pb = PbEcbs::new(off).solve(&inst, &budget);
@@ -329,8 +330,8 @@ fn den312d_with_150_agents() {
     solve_movingai(&m, &s, 150);
 }
 
-/// A root whose searches mostly reach their backstop (a root cap of 1: the plain
-/// backstop after 8 expansions without a goal) turns dense and plans its later agents
+/// A focal root (`root_safe = 0`) whose searches mostly reach their backstop (a root
+/// cap of 1: the plain backstop after 8 expansions without a goal) turns dense and plans its later agents
 /// with the penalized backstop, and is group-repaired before its phase: the run still
 /// solves within the bound, validates, and gives the same result on 1 and 2 threads;
 /// with `root_penalty = 0` it never switches.
@@ -344,6 +345,8 @@ fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
         root_effort_cap: Some(1),
         root_batch: 4,
         root_penalty,
+        // the focal root's rule (a safe-first root would seldom run a focal search)
+        root_safe: 0,
         ..PbConfig::default()
     };
     let one = PbEcbs::new(dense(1, pb_ecbs::DEFAULT_ROOT_PENALTY)).solve(&inst, &budget);
@@ -358,6 +361,32 @@ fn a_dense_root_takes_the_penalized_backstop_and_still_solves() {
     check_solved(&inst, 2.0, &off).unwrap_or_else(|e| panic!("plain root: {e}"));
     assert_eq!(off.stats.pb.as_ref().map(|c| c.root_penalized), Some(0));
     assert_ne!(key(&off), key(&one), "the penalized backstop changed no path");
+}
+
+/// The safe-first root on a real map: most root searches are answered by the
+/// safe-interval search, the root has fewer conflicts than the focal search's alone,
+/// the run solves within the bound, and 1 and 2 threads give the same result (the
+/// batches' searches read the table as the batches before left it, and the replanning
+/// against the batch is serial).
+#[test]
+fn the_safe_first_root_leaves_fewer_conflicts_and_is_the_same_on_every_thread_count() {
+    let (m, s) =
+        (bench_path("maps/warehouse-10-20-10-2-1.map"), bench_path("scens/warehouse-10-20-10-2-1-random-1.scen"));
+    let inst = load_instance(&m, &s, 200).unwrap_or_else(|e| panic!("{e}"));
+    let budget = Budget::unlimited().with_expansions(CAP);
+    let with = |threads, root_safe| PbConfig { threads, root_safe, ..PbConfig::default() };
+    let one = PbEcbs::new(with(1, pb_ecbs::DEFAULT_ROOT_SAFE)).solve(&inst, &budget);
+    check_solved(&inst, 2.0, &one).unwrap_or_else(|e| panic!("safe-first root: {e}"));
+    let c = one.stats.pb.as_ref().expect("the search ran");
+    assert!(c.root_safe >= 150, "few root paths from the safe-interval search: {c:?}");
+    let two = PbEcbs::new(with(2, pb_ecbs::DEFAULT_ROOT_SAFE)).solve(&inst, &budget);
+    assert_eq!(key(&two), key(&one), "2 threads differ from 1");
+    assert_eq!(two.stats.root_conflicts, one.stats.root_conflicts);
+    let off = PbEcbs::new(with(1, 0)).solve(&inst, &budget);
+    check_solved(&inst, 2.0, &off).unwrap_or_else(|e| panic!("focal root: {e}"));
+    assert_eq!(off.stats.pb.as_ref().map(|c| c.root_safe), Some(0));
+    let (safe, focal) = (one.stats.root_conflicts, off.stats.root_conflicts);
+    assert!(safe < focal, "the safe-first root left {safe} conflicts, the focal root {focal}");
 }
 
 /// The group repair on a real map, forced to look at every pop (`repair_window = 1`):

@@ -829,6 +829,7 @@ alpha = 4
                 "ll-cap",
                 "maze-reasoning",
                 "pb-root-cap",
+                "pb-safe-root",
                 "pb-shanghai",
                 "pb-shanghai-root",
                 "pb-warehouse",
