@@ -307,8 +307,8 @@ impl ParallelBypass {
             // stable: ties keep index order
             order.sort_by_key(|&a| to_go[a]);
         }
-        // The safe-first root: a reservation table of the batches before, which the
-        // batches' safe-interval searches read and `check` adds each batch to.
+        // The safe-first root: a reservation table of the paths kept so far, which the
+        // batches' safe-interval searches read and `settle` adds each kept path to.
         let safe_cap = self.root_safe;
         let cells = p.instance.grid.num_cells();
         let reserved = RwLock::new(Reservations::new(if safe_cap > 0 { cells } else { 1 }, ROOT_TABLE_WINDOW));
