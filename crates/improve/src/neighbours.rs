@@ -181,6 +181,55 @@ pub(crate) fn passers(
     members.len() > 1
 }
 
+/// How far from an agent's goal [`held_at_goal`] looks for agents resting nearby.
+pub(crate) const NEAR_GOAL: u32 = 6;
+
+/// The group of an agent held back at its goal: the agent, the latest of those who
+/// cross its goal after it could be there ([`passers`]), then, of the agents that rest
+/// within [`NEAR_GOAL`] steps of its goal, the one that arrives there last. A late
+/// crosser often passes the goal because others resting round it close every other
+/// way to where it goes; with the latest of them out as well, the crosser may go round,
+/// and that one arrive after it has passed. Returns whether anyone crosses the goal
+/// (else the group is the agent alone).
+pub(crate) fn held_at_goal(
+    s: Setting<'_>,
+    a: usize,
+    table: &Reservations,
+    size: usize,
+    taken: &[usize],
+    members: &mut Vec<usize>,
+) -> bool {
+    if !passers(s, a, table, size.saturating_sub(1).max(2), taken, members) {
+        return false;
+    }
+    if members.len() >= size {
+        return true;
+    }
+    let goal = s.goals[a];
+    let (mut seen, mut next) = (vec![(goal, 0u32)], 0);
+    // the latest arrival; on a tie the first found
+    let mut latest: Option<(u32, usize)> = None;
+    while let Some(&(c, d)) = seen.get(next) {
+        next += 1;
+        if let Some((from, x)) = table.resting_on(c)
+            && !members.contains(&(x as usize))
+            && !taken.contains(&(x as usize))
+            && latest.is_none_or(|(t, _)| from > t)
+        {
+            latest = Some((from, x as usize));
+        }
+        if d < NEAR_GOAL {
+            for m in s.grid.neighbors(c) {
+                if !seen.iter().any(|&(v, _)| v == m) {
+                    seen.push((m, d + 1));
+                }
+            }
+        }
+    }
+    members.extend(latest.map(|(_, x)| x));
+    true
+}
+
 /// Walks started from the agent's path before giving up on filling the group.
 const WALKS_PER_MEMBER: usize = 4;
 
@@ -278,6 +327,21 @@ mod tests {
     use mapf_core::{Grid, Instance, Solution};
     use std::sync::Arc;
 
+    /// The instance of a valid hand-made plan (each path from its start to its goal),
+    /// its distance tables, and the plan's reservation table.
+    fn tabled(grid: &Arc<Grid>, plan: &[Vec<Cell>]) -> (Instance, Vec<lowlevel::DistTable>, Reservations) {
+        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
+        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
+        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
+        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.to_vec())).is_empty());
+        let mut table = Reservations::new(grid.num_cells(), 8);
+        for (a, p) in plan.iter().enumerate() {
+            table.insert(a as u32, p);
+        }
+        let dist = lowlevel::build_all(grid, &inst.goals);
+        (inst, dist, table)
+    }
+
     #[test]
     fn passers_of_a_goal_come_latest_first() {
         // Agent 0 waits at (0,0) until agents 1 and 2 have crossed its goal (2,0), at
@@ -289,15 +353,7 @@ mod tests {
             vec![c(4, 0), c(3, 0), c(2, 0), c(1, 0), c(1, 1)],
             vec![c(4, 1), c(3, 1), c(3, 0), c(2, 0), c(2, 1)],
         ];
-        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
-        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
-        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
-        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.to_vec())).is_empty());
-        let mut table = Reservations::new(grid.num_cells(), 8);
-        for (a, p) in plan.iter().enumerate() {
-            table.insert(a as u32, p);
-        }
-        let dist = lowlevel::build_all(&grid, &inst.goals);
+        let (inst, dist, table) = tabled(&grid, &plan);
         let s = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
         let found = |size: usize, taken: &[usize]| {
             let mut members = vec![0];
@@ -310,6 +366,34 @@ mod tests {
         assert_eq!(found(8, &[1, 2]), (false, vec![0]));
         let mut members = vec![1];
         assert!(!passers(s, 1, &table, 8, &[], &mut members), "nobody crosses (1,1)");
+    }
+
+    #[test]
+    fn a_held_agents_group_takes_its_crossers_and_the_last_to_rest_near_its_goal() {
+        // Agent 0 waits at (0,0) until agent 1 has crossed its goal (2,0) at t = 2. Agents
+        // 2 and 3 rest 3 steps from that goal, from t = 1 and t = 3; agent 4 rests 7 steps
+        // away, from t = 5.
+        let grid = Arc::new(Grid::from_ascii(".........\n........."));
+        let c = |x, y| grid.cell_at(x, y).unwrap();
+        let plan = [
+            vec![c(0, 0), c(0, 0), c(0, 0), c(0, 0), c(1, 0), c(2, 0)],
+            vec![c(4, 0), c(3, 0), c(2, 0), c(2, 1)],
+            vec![c(5, 1), c(4, 1)],
+            vec![c(8, 0), c(7, 0), c(6, 0), c(5, 0)],
+            vec![c(7, 1), c(7, 1), c(7, 1), c(7, 1), c(7, 1), c(8, 1)],
+        ];
+        let (inst, dist, table) = tabled(&grid, &plan);
+        let s = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+        let found = |a: usize, size: usize, taken: &[usize]| {
+            let mut members = vec![a];
+            let any = held_at_goal(s, a, &table, size, taken, &mut members);
+            (any, members)
+        };
+        assert_eq!(found(0, 8, &[]), (true, vec![0, 1, 3]), "the crosser, then the last to rest within reach");
+        assert_eq!(found(0, 8, &[3]), (true, vec![0, 1, 2]), "agent 3 is in another group of the round");
+        assert_eq!(found(0, 2, &[]), (true, vec![0, 1]), "no room left");
+        assert_eq!(found(0, 8, &[1]), (false, vec![0]), "its only crosser is taken");
+        assert_eq!(found(3, 8, &[]), (false, vec![3]), "nobody crosses (5,0)");
     }
 
     #[test]

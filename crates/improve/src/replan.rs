@@ -6,7 +6,10 @@
 //! valid after every step and its SOC never rises, so a bound `SOC <= w * LB` proven by
 //! the search still holds.
 //!
-//! First every delayed agent is tried alone (the least delayed first with the rule
+//! With the rule [`Neighbourhoods::Adaptive`], the agents held at their goals come
+//! first: each delayed agent that someone crosses the goal of after it could be there,
+//! the most delayed first, with the latest crossers and the agent that rests last near
+//! its goal (`held_at_goals`). Then every delayed agent is tried alone (the least delayed first with the rule
 //! [`Neighbourhoods::Adaptive`], the most delayed first with [`Neighbourhoods::Toss`]).
 //! Then, until the limits or until many groups in a row lowered nothing
 //! ([`STALE_TRIES_PER_AGENT`]), groups round a delayed agent picked at random: by the
@@ -19,13 +22,13 @@
 //! disjoint groups in parallel against the plan as the round began, committed in order.
 
 use crate::adapt::Choice;
-use crate::neighbours::{self, Generator, Pool, blockers, passers};
+use crate::neighbours::{self, Generator, Pool, blockers, held_at_goal, passers};
 use crate::reserve::Reservations;
 use crate::round::{Fate, Round, tally};
 use lowlevel::DistTable;
 use mapf_core::generate::below;
 use mapf_core::stats::TRACE_EVERY_MS;
-use mapf_core::{Budget, Cell, Grid, ImproveFigures};
+use mapf_core::{Budget, Cell, GeneratorFigures, Grid, ImproveFigures};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -103,7 +106,8 @@ pub enum Neighbourhoods {
     /// most delayed first.
     Toss,
     /// MAPF-LNS's adaptive choice (ALNS) among every [`Generator`], by the SOC each
-    /// one's groups removed, after the single agents least delayed first.
+    /// one's groups removed, after a pass over the agents held at their goals by late
+    /// crossers and the single agents least delayed first.
     #[default]
     Adaptive,
 }
@@ -172,6 +176,11 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
 
     let mut order = delayed(paths);
     order.sort_by_key(|&a| (std::cmp::Reverse(cost(&paths[a]) - lb[a]), a));
+    let held = if how.rule == Neighbourhoods::Adaptive && group > 1 {
+        held_at_goals(s, paths, &order, &lb, group, &mut round, &mut report, &mut trace, limits)
+    } else {
+        None
+    };
     if how.rule == Neighbourhoods::Adaptive {
         // The least delayed first: their searches are the cheapest (a search explores
         // every state below its limit), so the SOC falls soonest.
@@ -266,11 +275,79 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
         }
     }
     if how.rule == Neighbourhoods::Adaptive {
-        report.generators = choice.figures();
+        report.generators = held.into_iter().chain(choice.figures()).collect();
     }
     report.expanded = round.expanded();
     trace.note(&mut report.trace, paths, &limits.budget, true);
     report
+}
+
+/// The name of [`held_at_goals`]'s figures in [`ImproveFigures::generators`].
+pub const HELD_AT_GOALS: &str = "held-at-goal";
+
+/// The pass over the agents held back at their goals, before the single agents: each
+/// delayed agent that someone crosses the goal of after it could first be there, the
+/// most delayed first, is replanned with the latest of those crossers ([`passers`]),
+/// itself first, so that it may rest on its goal earlier and they go round it.
+///
+/// An agent whose goal lies where others pass may wait hundreds of steps for the last
+/// of them, most often one late agent that could have taken the other lane; picked at
+/// random among thousands of delayed agents, such a group comes up rarely, and single
+/// agents replanned alone cannot move it. Each agent is tried once, in rounds of
+/// disjoint groups as elsewhere; returns the pass's figures (`None` when it tried
+/// nothing).
+#[allow(clippy::too_many_arguments)]
+fn held_at_goals(
+    s: Setting<'_>,
+    paths: &mut [Vec<Cell>],
+    by_delay: &[usize],
+    lb: &[u64],
+    group: usize,
+    round: &mut Round,
+    report: &mut ImproveFigures,
+    trace: &mut Trace,
+    limits: &Limits,
+) -> Option<GeneratorFigures> {
+    let per_round = round.size();
+    let mut figures = GeneratorFigures { name: HELD_AT_GOALS.to_string(), ..GeneratorFigures::default() };
+    let mut taken: Vec<usize> = Vec::with_capacity(per_round * group);
+    let mut next = 0;
+    while next < by_delay.len() {
+        let room = limits.room(report.tried).min(per_round);
+        if room == 0 {
+            break;
+        }
+        round.groups.clear();
+        taken.clear();
+        while next < by_delay.len() && round.groups.len() < room {
+            let a = by_delay[next];
+            next += 1;
+            if taken.contains(&a) || cost(&paths[a]) <= lb[a] {
+                continue;
+            }
+            let mut members = vec![a];
+            if held_at_goal(s, a, round.table(), group, &taken, &mut members) {
+                taken.extend_from_slice(&members);
+                round.groups.push(members);
+            }
+        }
+        if round.groups.is_empty() {
+            break;
+        }
+        let before: Vec<u64> = round.groups.iter().map(|g| g.iter().map(|&m| cost(&paths[m])).sum()).collect();
+        report.tried += round.groups.len() as u64;
+        figures.tried += round.groups.len() as u64;
+        let fates = round.run(s, paths, lb);
+        for (i, &fate) in fates.iter().enumerate() {
+            tally(report, fate);
+            if fate == Fate::Kept {
+                figures.kept += 1;
+                figures.gain += before[i] - round.groups[i].iter().map(|&m| cost(&paths[m])).sum::<u64>();
+            }
+        }
+        trace.note(&mut report.trace, paths, &limits.budget, false);
+    }
+    (figures.tried > 0).then_some(figures)
 }
 
 /// The points of [`ImproveFigures::trace`], in ms since the improvement began (the
@@ -373,6 +450,38 @@ pub(crate) mod tests {
         // Groups of one round meet often enough on these maps for the commit check to
         // have refused some: the test sees it work.
         assert!(clashes > 0, "no group clashed with another of its round");
+    }
+
+    #[test]
+    fn the_first_attempt_lets_the_most_held_agent_rest_before_its_late_crosser() {
+        // On a corridor of two lanes agent 1 waits 20 steps at (7,0), then crosses (3,0)
+        // at t = 24 on its way to (0,0); agent 0, one step from its goal (3,0), waits below
+        // it until then. Alone, agent 1 would go at once (SOC 7 + 5 after two attempts);
+        // the held agent's group, agent 0 first and agent 1 round it on the other lane,
+        // gives 1 + 9 in one.
+        let grid = Arc::new(Grid::from_ascii("........\n........"));
+        let c = |x, y| grid.cell_at(x, y).unwrap();
+        let mut crosser = vec![c(7, 0); 21];
+        crosser.extend((0..7).rev().map(|x| c(x, 0)));
+        let mut held = vec![c(3, 1); 25];
+        held.push(c(3, 0));
+        let plan = vec![held, crosser];
+        let starts: Vec<Cell> = plan.iter().map(|p| p[0]).collect();
+        let goals: Vec<Cell> = plan.iter().map(|p| *p.last().unwrap()).collect();
+        let inst = Instance::new("t", "t.map", grid.clone(), starts, goals).unwrap();
+        assert!(mapf_core::validate::validate(&inst, &Solution::new(plan.clone())).is_empty());
+        assert_eq!(plan.iter().map(|p| cost(p)).sum::<u64>(), 25 + 27);
+        let dist = lowlevel::build_all(&grid, &inst.goals);
+        let setting = Setting { grid: &grid, dist: &dist, starts: &inst.starts, goals: &inst.goals };
+        for threads in [1, 2] {
+            let mut paths = plan.clone();
+            let how = Replanning { group: 8, threads, seed: 1, rule: Neighbourhoods::Adaptive };
+            let figures = improve(setting, &mut paths, how, &Limits { max_tries: Some(1), ..Limits::default() });
+            assert!(mapf_core::validate::validate(&inst, &Solution::new(paths.clone())).is_empty());
+            assert_eq!((cost(&paths[0]), cost(&paths[1])), (1, 9), "{threads} threads");
+            let pass = &figures.generators[0];
+            assert_eq!((pass.name.as_str(), pass.tried, pass.kept, pass.gain), (HELD_AT_GOALS, 1, 1, 42));
+        }
     }
 
     #[test]

@@ -344,6 +344,12 @@ impl Reservations {
         limit.min(self.horizon.saturating_add(cells as u32).saturating_add(1))
     }
 
+    /// The agent that rests on `cell` for good, and from when.
+    pub(crate) fn resting_on(&self, cell: Cell) -> Option<(u32, u32)> {
+        let (from, agent) = self.resting[cell.idx()];
+        (agent != NOBODY).then_some((from, agent))
+    }
+
     /// The last time someone other than a resting agent stands on `cell` (`None`: nobody
     /// passes it).
     pub fn last_pass(&self, cell: Cell) -> Option<u32> {

@@ -130,7 +130,12 @@ fn improve_lowers_the_default_runs_soc_and_the_plan_stays_valid() {
     assert_eq!(json["stats"]["soc"].as_u64(), Some(soc(&improved)), "{json}");
     let sum_dist = json["stats"]["improve"]["sum_dist"].as_u64().unwrap();
     assert!(sum_dist > 0 && sum_dist <= soc(&improved), "{json}");
-    assert!(json["stats"]["improve"]["generators"].as_array().is_some_and(|g| g.len() == 6), "{json}");
+    // the pass over the agents held at their goals, then the six generators
+    let names: Vec<&str> = json["stats"]["improve"]["generators"]
+        .as_array()
+        .map(|g| g.iter().filter_map(|x| x["name"].as_str()).collect())
+        .unwrap_or_default();
+    assert_eq!(names, ["held-at-goal", "alone", "blockers", "walk", "passers", "crossing", "random"], "{json}");
     // ECBS leaves room on this instance (SOC/LB about 1.1): half a second finds some.
     assert!(soc(&improved) < soc(&plain), "{} -> {}", soc(&plain), soc(&improved));
     assert!(json["stats"]["phase_ms"]["improve"].as_f64().unwrap() <= 1000.0, "{json}");

@@ -185,7 +185,8 @@ pub struct ImproveFigures {
     #[serde(default)]
     pub sum_dist: u64,
     /// Per neighbourhood generator of the adaptive choice (empty with the coin toss):
-    /// its groups and what they removed.
+    /// its groups and what they removed; first, when it tried anything, the pass over
+    /// the agents held at their goals (`held-at-goal`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub generators: Vec<GeneratorFigures>,
     /// The plan's SOC over time: `(ms since the solve began, SOC)`, the search's plan
