@@ -193,11 +193,7 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
         }
         round.groups.clear();
         round.groups.extend(chunk.iter().take(room).map(|&a| vec![a]));
-        report.tried += round.groups.len() as u64;
-        for fate in round.run(s, paths, &lb) {
-            tally(&mut report, fate);
-        }
-        trace.note(&mut report.trace, paths, &limits.budget, false);
+        play(&mut round, s, paths, &lb, &mut report, &mut trace, &limits.budget);
     }
     // Groups tried since one was last kept: past `stale_after` the plan is taken as
     // settled and the improvement ends before its limits.
@@ -255,11 +251,8 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
                 round.groups.push(members);
             }
             batch += room;
-            report.tried += round.groups.len() as u64;
-            let fates = round.run(s, paths, &lb);
-            trace.note(&mut report.trace, paths, &limits.budget, false);
+            let fates = play(&mut round, s, paths, &lb, &mut report, &mut trace, &limits.budget);
             for (i, &fate) in fates.iter().enumerate() {
-                tally(&mut report, fate);
                 if fate == Fate::Kept {
                     stale = 0;
                 } else {
@@ -280,6 +273,26 @@ fn improve_with(s: Setting<'_>, paths: &mut [Vec<Cell>], how: Replanning, limits
     report.expanded = round.expanded();
     trace.note(&mut report.trace, paths, &limits.budget, true);
     report
+}
+
+/// Replans the round's groups and commits them (`Round::run`), counts the attempts and
+/// their fates in `report`, and notes the SOC in its trace; returns the fates.
+fn play(
+    round: &mut Round,
+    s: Setting<'_>,
+    paths: &mut [Vec<Cell>],
+    lb: &[u64],
+    report: &mut ImproveFigures,
+    trace: &mut Trace,
+    budget: &Budget,
+) -> Vec<Fate> {
+    report.tried += round.groups.len() as u64;
+    let fates = round.run(s, paths, lb);
+    for &fate in &fates {
+        tally(report, fate);
+    }
+    trace.note(&mut report.trace, paths, budget, false);
+    fates
 }
 
 /// The name of [`held_at_goals`]'s figures in [`ImproveFigures::generators`].
@@ -335,17 +348,14 @@ fn held_at_goals(
             break;
         }
         let before: Vec<u64> = round.groups.iter().map(|g| g.iter().map(|&m| cost(&paths[m])).sum()).collect();
-        report.tried += round.groups.len() as u64;
         figures.tried += round.groups.len() as u64;
-        let fates = round.run(s, paths, lb);
+        let fates = play(round, s, paths, lb, report, trace, &limits.budget);
         for (i, &fate) in fates.iter().enumerate() {
-            tally(report, fate);
             if fate == Fate::Kept {
                 figures.kept += 1;
                 figures.gain += before[i] - round.groups[i].iter().map(|&m| cost(&paths[m])).sum::<u64>();
             }
         }
-        trace.note(&mut report.trace, paths, &limits.budget, false);
     }
     (figures.tried > 0).then_some(figures)
 }
