@@ -63,6 +63,13 @@ impl Arrival {
         // After `last` no constraint depends on the time (an `AvoidFrom` holds from its
         // time on, which is at most `last`).
         let last = cons.max_time();
+        // A cell farther from the target (by the Manhattan distance, which no way is
+        // shorter than) than the time left to the limit cannot lie on an arrival in time.
+        let (tx, ty) = q.grid.coords(q.target);
+        let too_far = |v: Cell, t: u32| {
+            let (x, y) = q.grid.coords(v);
+            t.saturating_add(x.abs_diff(tx) + y.abs_diff(ty)) > q.limit
+        };
         let mut t = 0u32;
         while !self.layer.is_empty() && t < q.limit {
             let nt = t + 1;
@@ -82,6 +89,9 @@ impl Arrival {
                     }
                     if v == q.target {
                         return Some(nt);
+                    }
+                    if too_far(v, nt) {
+                        continue;
                     }
                     *m = stamp;
                     self.next.push(v);
@@ -155,5 +165,73 @@ mod tests {
         let q = ArrivalQuery { grid: &line, start: at(0), target, constraints: &cs, not_from: None, limit: 2 };
         assert_eq!(Arrival::new().earliest(&q), None);
         assert_eq!(Arrival::new().earliest(&ArrivalQuery { limit: 3, ..q }), Some(3));
+    }
+
+    /// The earliest arrival by a breadth-first search over every `(cell, t)` up to the
+    /// limit, with no pruning: what `earliest` must agree with.
+    fn brute(
+        grid: &Grid,
+        start: Cell,
+        target: Cell,
+        cons: &ConstraintSet,
+        not_from: Option<Cell>,
+        limit: u32,
+    ) -> Option<u32> {
+        if cons.vertex_blocked(start, 0) {
+            return None;
+        }
+        let mut layer = vec![start];
+        for t in 0..=limit {
+            if layer.contains(&target) {
+                return Some(t);
+            }
+            let mut next = Vec::new();
+            for &c in &layer {
+                for v in std::iter::once(c).chain(grid.neighbors(c)) {
+                    let closed = cons.vertex_blocked(v, t + 1)
+                        || cons.edge_blocked(c, v, t + 1)
+                        || (v == target && not_from == Some(c) && v != c);
+                    if !closed && !next.contains(&v) {
+                        next.push(v);
+                    }
+                }
+            }
+            layer = next;
+        }
+        None
+    }
+
+    #[test]
+    fn arrivals_match_a_search_over_every_time_step() {
+        let grid = Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..");
+        let cells = grid.num_cells() as u32;
+        let mut next = crate::test_rng(0x2545_f491_4f6c_dd1d);
+        let mut arrival = Arrival::new();
+        for _ in 0..400 {
+            let cons: Vec<Constraint> = (0..next(8))
+                .map(|_| {
+                    let cell = Cell(next(cells));
+                    let t = next(10);
+                    match next(4) {
+                        0 | 1 => Constraint::Vertex { cell, t },
+                        2 => Constraint::Range { cell, lo: t, hi: t + next(4) },
+                        _ => {
+                            let to = grid.neighbors(cell).next().unwrap_or(cell);
+                            Constraint::Edge { from: cell, to, t }
+                        }
+                    }
+                })
+                .collect();
+            let (start, target) = (Cell(next(cells)), Cell(next(cells)));
+            let set = ConstraintSet::new(target, cons.iter().copied());
+            let not_from = (next(3) == 0).then(|| grid.neighbors(target).next()).flatten();
+            let limit = next(16);
+            let q = ArrivalQuery { grid: &grid, start, target, constraints: &set, not_from, limit };
+            assert_eq!(
+                arrival.earliest(&q),
+                brute(&grid, start, target, &set, not_from, limit),
+                "{cons:?} from {start:?} to {target:?} not from {not_from:?} by {limit}"
+            );
+        }
     }
 }

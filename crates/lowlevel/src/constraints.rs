@@ -52,6 +52,12 @@ pub struct ConstraintSet {
     /// sorted: its [`Constraint::Range`]s, and its [`Constraint::AvoidFrom`]s as
     /// `(t, u32::MAX)`.
     ranges: HashMap<u32, Vec<(u32, u32)>>,
+    /// Bit `c` is set when cell `c` has a vertex, range or avoid constraint: most cells
+    /// have none, and one bit test spares them the hash probes (sized to the largest
+    /// constrained cell, so a cell past its end has none).
+    vertex_cells: Vec<u64>,
+    /// Bit `c` is set when some edge constraint arrives at cell `c`.
+    edge_cells: Vec<u64>,
     /// An [`Constraint::AvoidFrom`] names the agent's own goal: it can never rest there.
     goal_avoided: bool,
     max_t: u32,
@@ -71,6 +77,8 @@ impl ConstraintSet {
         self.vertex.clear();
         self.edge.clear();
         self.ranges.clear();
+        self.vertex_cells.clear();
+        self.edge_cells.clear();
         self.goal_avoided = false;
         self.max_t = 0;
         self.earliest_goal = 0;
@@ -78,16 +86,19 @@ impl ConstraintSet {
             self.max_t = self.max_t.max(c.time());
             match c {
                 Constraint::Vertex { cell, t } => {
+                    mark(&mut self.vertex_cells, cell);
                     self.vertex.insert((cell.0, t));
                     if cell == goal {
                         self.earliest_goal = self.earliest_goal.max(t + 1);
                     }
                 }
                 Constraint::Edge { from, to, t } => {
+                    mark(&mut self.edge_cells, to);
                     self.edge.insert((from.0, to.0, t));
                 }
                 Constraint::ArriveAfter { t } => self.earliest_goal = self.earliest_goal.max(t + 1),
                 Constraint::AvoidFrom { cell, t } => {
+                    mark(&mut self.vertex_cells, cell);
                     add_range(self.ranges.entry(cell.0).or_default(), t, u32::MAX);
                     self.goal_avoided |= cell == goal;
                 }
@@ -95,6 +106,7 @@ impl ConstraintSet {
                     if lo > hi {
                         continue;
                     }
+                    mark(&mut self.vertex_cells, cell);
                     add_range(self.ranges.entry(cell.0).or_default(), lo, hi);
                     if cell == goal {
                         self.earliest_goal = self.earliest_goal.max(hi + 1);
@@ -113,9 +125,14 @@ impl ConstraintSet {
     /// [`Constraint::Range`] on `cell` over `t`.
     #[inline]
     pub fn vertex_blocked(&self, cell: Cell, t: u32) -> bool {
-        (!self.vertex.is_empty() && self.vertex.contains(&(cell.0, t)))
-            || (!self.ranges.is_empty()
-                && self.ranges.get(&cell.0).is_some_and(|r| r.iter().any(|&(lo, hi)| lo <= t && t <= hi)))
+        marked(&self.vertex_cells, cell) && self.vertex_blocked_slow(cell, t)
+    }
+
+    /// [`ConstraintSet::vertex_blocked`] on a cell that has constraints.
+    #[inline(never)]
+    fn vertex_blocked_slow(&self, cell: Cell, t: u32) -> bool {
+        self.vertex.contains(&(cell.0, t))
+            || self.ranges.get(&cell.0).is_some_and(|r| r.iter().any(|&(lo, hi)| lo <= t && t <= hi))
     }
 
     /// Whether the agent may end its path on its goal at all: not when it must keep off
@@ -126,7 +143,7 @@ impl ConstraintSet {
 
     #[inline]
     pub fn edge_blocked(&self, from: Cell, to: Cell, t: u32) -> bool {
-        !self.edge.is_empty() && self.edge.contains(&(from.0, to.0, t))
+        marked(&self.edge_cells, to) && self.edge.contains(&(from.0, to.0, t))
     }
 
     /// The latest time any constraint speaks of (0 if none).
@@ -159,6 +176,20 @@ impl ConstraintSet {
         let moves = path.windows(2).enumerate().any(|(t, m)| self.edge_blocked(m[0], m[1], t as u32 + 1));
         !on_way && !moves
     }
+}
+
+/// Sets `cell`'s bit in `bits`, growing it as needed.
+fn mark(bits: &mut Vec<u64>, cell: Cell) {
+    let word = cell.idx() / 64;
+    if bits.len() <= word {
+        bits.resize(word + 1, 0);
+    }
+    bits[word] |= 1 << (cell.idx() % 64);
+}
+
+#[inline(always)]
+fn marked(bits: &[u64], cell: Cell) -> bool {
+    bits.get(cell.idx() / 64).is_some_and(|w| w & (1 << (cell.idx() % 64)) != 0)
 }
 
 /// Adds `lo..=hi` to the disjoint sorted ranges `ranges`, merging those it overlaps or
@@ -285,5 +316,44 @@ mod tests {
         add_range(&mut merged, 20, u32::MAX);
         add_range(&mut merged, 15, 16);
         assert_eq!(merged, vec![(0, 11), (15, 16), (20, u32::MAX)]);
+    }
+
+    #[test]
+    fn the_cell_filter_agrees_with_the_constraints() {
+        // Random sets over a few cells (some past a word of the filter), every query
+        // checked against the constraints themselves.
+        let mut next = crate::test_rng(0x9e37_79b9_7f4a_7c15);
+        let cells = [0u32, 1, 5, 63, 64, 65, 130, 200];
+        let mut set = ConstraintSet::default();
+        for _ in 0..200 {
+            let cs: Vec<Constraint> = (0..next(6))
+                .map(|_| {
+                    let cell = Cell(cells[next(cells.len() as u32) as usize]);
+                    let t = next(8);
+                    match next(4) {
+                        0 => Constraint::Vertex { cell, t },
+                        1 => Constraint::Edge { from: Cell(cells[next(cells.len() as u32) as usize]), to: cell, t },
+                        2 => Constraint::AvoidFrom { cell, t },
+                        _ => Constraint::Range { cell, lo: t, hi: t + next(3) },
+                    }
+                })
+                .collect();
+            set.reset(Cell(1), cs.iter().copied());
+            for &c in &cells {
+                for t in 0..12 {
+                    let v = cs.iter().any(|k| match *k {
+                        Constraint::Vertex { cell, t: u } => cell.0 == c && u == t,
+                        Constraint::AvoidFrom { cell, t: u } => cell.0 == c && u <= t,
+                        Constraint::Range { cell, lo, hi } => cell.0 == c && lo <= t && t <= hi,
+                        _ => false,
+                    });
+                    assert_eq!(set.vertex_blocked(Cell(c), t), v, "{cs:?}: cell {c} at {t}");
+                    for &f in &cells {
+                        let e = cs.contains(&Constraint::Edge { from: Cell(f), to: Cell(c), t });
+                        assert_eq!(set.edge_blocked(Cell(f), Cell(c), t), e, "{cs:?}: {f} -> {c} at {t}");
+                    }
+                }
+            }
+        }
     }
 }

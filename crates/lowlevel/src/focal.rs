@@ -432,9 +432,12 @@ impl FocalSearch {
             best = Some((self.goal_visits.get(1).copied().unwrap_or(0), root_id));
         }
 
+        // `f_min` of the last pop: the threshold moves only when it does.
+        let mut last_f_min = h0;
         loop {
             let Some(f_min) = self.f_min() else { return Err(Failure::NoPath) };
-            let new_threshold = threshold32(q.w, f_min);
+            let new_threshold = if f_min == last_f_min { threshold } else { threshold32(q.w, f_min) };
+            last_f_min = f_min;
             if new_threshold > threshold {
                 if !self.astar_mode {
                     self.admit(threshold, new_threshold);

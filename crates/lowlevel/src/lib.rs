@@ -20,3 +20,15 @@ pub use dist::{DistTable, UNREACHABLE, build_all, sum_of_distances, table_bytes}
 pub use focal::{Counters, Failure, FocalSearch, Found, Query, threshold_of};
 pub use mdd::{MddBuilder, MddQuery, Singles};
 pub use per_thread::PerThread;
+
+/// The tests' random numbers: `below(n)` in `0..n` from a xorshift generator seeded by
+/// `seed` (not 0).
+#[cfg(test)]
+pub(crate) fn test_rng(mut seed: u64) -> impl FnMut(u32) -> u32 {
+    move |n: u32| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % n as u64) as u32
+    }
+}

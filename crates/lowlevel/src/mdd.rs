@@ -278,13 +278,7 @@ mod tests {
     fn the_levels_match_every_optimal_path_on_random_constraints() {
         let g = Grid::from_ascii("....\n.@..\n....\n");
         let cells: Vec<Cell> = (0..g.num_cells() as u32).map(Cell).collect();
-        let mut seed = 7u64;
-        let mut next = move |n: u32| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed % n as u64) as u32
-        };
+        let mut next = crate::test_rng(7);
         let mut builder = MddBuilder::new();
         for _ in 0..300 {
             let (s, goal) = (cells[next(11) as usize], cells[next(11) as usize]);
