@@ -135,6 +135,11 @@ pub const DENSE_ENTRIES: usize = 1 << 22;
 /// A search moves to the dense table when it generates this many nodes.
 pub const DENSE_AFTER: u32 = 8192;
 
+/// A search whose every state fits in this many dense entries (a small map: a 32x32
+/// maze's ~700 cells up to its horizon) uses the dense table from its first node: one
+/// load per state where the hash table costs a hash and a probe.
+pub const DENSE_FROM_START: usize = 1 << 20;
+
 /// Nodes above this `t` are never generated; see [`FocalSearch::search`].
 fn horizon(grid: &Grid, constraints: &ConstraintSet) -> u32 {
     constraints.max_time().saturating_add(grid.num_cells() as u32).saturating_add(1)
@@ -217,7 +222,7 @@ pub struct FocalSearch {
     /// `dense[t * dense_cells + cell]` (node id + 1, 0: not visited) and keeps them
     /// there: one load where a probe of a hash table too large for the cache was two
     /// misses. Small searches stay in the hash table, which their few states keep in
-    /// cache. `dense` is sized to at most [`DENSE_ENTRIES`] and cleared through the node
+    /// cache, but on a map small enough for [`DENSE_FROM_START`] every state is dense. `dense` is sized to at most [`DENSE_ENTRIES`] and cleared through the node
     /// list, so a search pays only for the states it generated.
     visited: HashMap<u64, u32>,
     dense: Vec<u32>,
@@ -291,7 +296,7 @@ impl FocalSearch {
     fn push_node(&mut self, node: Node, threshold: u32) -> u32 {
         let id = self.nodes.len() as u32;
         self.nodes.push(node);
-        if id == DENSE_AFTER {
+        if id == DENSE_AFTER && self.window == 0 {
             self.go_dense();
         }
         let b = (node.f - self.f_base) as usize;
@@ -418,8 +423,15 @@ impl FocalSearch {
             in_focal: false,
             terminal: false,
         };
+        if (max_t as usize + 1).saturating_mul(q.grid.num_cells()) <= DENSE_FROM_START {
+            self.go_dense();
+        }
         let root_id = self.push_node(root, threshold);
-        self.visited.insert(state_key(q.start, 0), root_id);
+        if self.window > 0 {
+            self.dense[q.start.idx()] = root_id + 1;
+        } else {
+            self.visited.insert(state_key(q.start, 0), root_id);
+        }
         let mut since_check = 0u32;
         let mut expanded_here = 0u64;
         let cap = q.effort_cap.unwrap_or(u64::MAX);
