@@ -42,18 +42,25 @@ pub enum HlHeuristic {
     /// The minimum vertex cover of the cardinal conflicts.
     Cg,
     /// The minimum cover of the pairs' extra costs: each conflicting pair's optimal joint
-    /// cost, found by a small search of its own ([`PairBound`]).
+    /// cost, found by a small search of its own ([`PairBound`]), for the pairs in a
+    /// cardinal conflict (the others count as 0).
     Wdg,
+    /// [`HlHeuristic::Wdg`] over every pair in conflict, cardinal or not: a search for
+    /// each, and a higher bound where pairs without a cardinal conflict still cost more
+    /// together than alone.
+    #[serde(rename = "wdg-all")]
+    WdgAll,
 }
 
 impl HlHeuristic {
-    pub const ALL: [HlHeuristic; 3] = [HlHeuristic::Zero, HlHeuristic::Cg, HlHeuristic::Wdg];
+    pub const ALL: [HlHeuristic; 4] = [HlHeuristic::Zero, HlHeuristic::Cg, HlHeuristic::Wdg, HlHeuristic::WdgAll];
 
     pub fn name(self) -> &'static str {
         match self {
             HlHeuristic::Zero => "zero",
             HlHeuristic::Cg => "cg",
             HlHeuristic::Wdg => "wdg",
+            HlHeuristic::WdgAll => "wdg-all",
         }
     }
 
@@ -132,8 +139,9 @@ impl Heuristic {
     /// `floor` (the parent's `lb`; 0 for a root). `node.h` is what `lb` adds to the sum.
     /// Raises the `lbs` of the agents whose optimal cost it finds. With
     /// [`HlHeuristic::Cg`] it builds the MDDs `node` lacks for the agents in its
-    /// conflicts; with [`HlHeuristic::Wdg`] it bounds the pairs in conflict it has no
-    /// bound for, each search within `budget`'s time.
+    /// conflicts; with [`HlHeuristic::Wdg`] it bounds the pairs in a cardinal conflict it
+    /// has no bound for (with [`HlHeuristic::WdgAll`], every pair in conflict), each
+    /// search within `budget`'s time.
     pub fn evaluate(&mut self, kind: HlHeuristic, p: &Problem, node: &mut HlNode, floor: u64, budget: &Budget) {
         // the node's own copies of the tables it shares with its parent, without the
         // replanned agent's
@@ -149,10 +157,11 @@ impl Heuristic {
         let edges = match kind {
             HlHeuristic::Zero => Vec::new(),
             HlHeuristic::Cg => self.cardinal_edges(p, node, &mut mdds, budget),
-            HlHeuristic::Wdg => self.pair_edges(p, node, &mut mdds, &mut pairs, budget),
+            HlHeuristic::Wdg => self.pair_edges(p, node, &mut mdds, &mut pairs, false, budget),
+            HlHeuristic::WdgAll => self.pair_edges(p, node, &mut mdds, &mut pairs, true, budget),
         };
         node.mdds = Some(mdds.into());
-        if kind == HlHeuristic::Wdg {
+        if matches!(kind, HlHeuristic::Wdg | HlHeuristic::WdgAll) {
             node.pairs = Some(pairs.into());
         }
         let sum: u64 = node.lbs.iter().map(|&l| l as u64).sum();
@@ -220,13 +229,15 @@ impl Heuristic {
 
     /// The pairs of `node` (its own conflicts' and those it inherited), as edges
     /// weighted by their extra costs; raises the agents' `lbs` to their optimal costs.
-    /// Past `budget`'s time no more pairs are bounded.
+    /// Only the pairs in a cardinal conflict are searched, or, with `every`, all pairs
+    /// in conflict. Past `budget`'s time no more pairs are bounded.
     fn pair_edges(
         &mut self,
         p: &Problem,
         node: &mut HlNode,
         mdds: &mut [Option<AgentMdd>],
         pairs: &mut Vec<PairBound>,
+        every: bool,
         budget: &Budget,
     ) -> Vec<(u32, u32, u32)> {
         for i in 0..node.conflicts.len() {
@@ -238,15 +249,19 @@ impl Heuristic {
             if pairs.iter().any(|q| (q.a, q.b) == (a, b)) {
                 continue;
             }
-            // only the pairs in a cardinal conflict are searched (the others' extra
-            // cost counts as 0): they are the ones sure to pay, at least 1 each (CG's
-            // argument), and a search costs about as much as a few expansions
+            // by default only the pairs in a cardinal conflict are searched (the others'
+            // extra cost counts as 0): they are the ones sure to pay, at least 1 each
+            // (CG's argument), and a search costs about as much as a few expansions
             let (ma, mb) = (self.mdd_of(p, node, mdds, c.a), self.mdd_of(p, node, mdds, c.b));
-            let (Some(ma), Some(mb)) = (ma.as_ref(), mb.as_ref()) else { continue };
-            if !is_cardinal(&c, ma, mb) {
+            let cardinal = match (ma.as_ref(), mb.as_ref()) {
+                (Some(ma), Some(mb)) => is_cardinal(&c, ma, mb),
+                _ if every => false,
+                _ => continue,
+            };
+            if !cardinal && !every {
                 continue;
             }
-            if let Some(q) = self.pair_bound(p, node, a, b, budget) {
+            if let Some(q) = self.pair_bound(p, node, a, b, cardinal, budget) {
                 pairs.push(q);
             }
         }
@@ -257,21 +272,31 @@ impl Heuristic {
         // an extra cost counts over the agents' optimal costs, which `lbs` now hold
         pairs
             .iter()
-            .filter(|q| node.lbs[q.a as usize] == q.ca && node.lbs[q.b as usize] == q.cb)
+            .filter(|q| q.extra > 0 && node.lbs[q.a as usize] == q.ca && node.lbs[q.b as usize] == q.cb)
             .map(|q| (q.a, q.b, q.extra))
             .collect()
     }
 
-    /// The bound of pair `a < b`, which has a cardinal conflict, under `node`'s
-    /// constraints: from the cache, or by an optimal search of the two agents alone (CBS with every symmetry reasoning, w = 1,
-    /// at most [`PAIR_EXPANSIONS`] expansions). `None` when the search cannot even plan
+    /// The bound of pair `a < b` under `node`'s constraints: from the cache, or by an
+    /// optimal search of the two agents alone (CBS with every symmetry reasoning, w = 1,
+    /// at most [`PAIR_EXPANSIONS`] expansions). With `cardinal` (the pair has a cardinal
+    /// conflict) its extra cost is at least 1. `None` when the search cannot even plan
     /// the agents alone.
-    fn pair_bound(&mut self, p: &Problem, node: &HlNode, a: u32, b: u32, budget: &Budget) -> Option<PairBound> {
+    fn pair_bound(
+        &mut self,
+        p: &Problem,
+        node: &HlNode,
+        a: u32,
+        b: u32,
+        cardinal: bool,
+        budget: &Budget,
+    ) -> Option<PairBound> {
+        let at_least = |q: PairBound| PairBound { extra: q.extra.max(u32::from(cardinal)), ..q };
         let (ca_list, cb_list) = (sorted(node.constraints_of(a)), sorted(node.constraints_of(b)));
         let key = (a, b, hash_of(&ca_list), hash_of(&cb_list));
         if let Some(&q) = self.cache.get(&key) {
             self.counters.pair_hits += 1;
-            return Some(q);
+            return Some(at_least(q));
         }
         self.counters.pair_searches += 1;
         let inst = &p.instance;
@@ -315,14 +340,15 @@ impl Heuristic {
             Outcome::Solved(_) => hook.best.max(stats.lb.unwrap_or(0)),
             _ => hook.best,
         };
-        // the pair has a cardinal conflict under these constraints, so it pays at least 1
-        let extra = joint.saturating_sub(ca as u64 + cb as u64).clamp(1, u32::MAX as u64) as u32;
+        // the cache keeps what the search found; a pair with a cardinal conflict under
+        // these constraints pays at least 1 (`at_least`)
+        let extra = joint.saturating_sub(ca as u64 + cb as u64).min(u32::MAX as u64) as u32;
         let q = PairBound { a, b, ca, cb, extra };
         if self.cache.len() >= PAIR_CACHE {
             self.cache.clear();
         }
         self.cache.insert(key, q);
-        Some(q)
+        Some(at_least(q))
     }
 }
 

@@ -135,10 +135,11 @@ pub const DENSE_ENTRIES: usize = 1 << 22;
 /// A search moves to the dense table when it generates this many nodes.
 pub const DENSE_AFTER: u32 = 8192;
 
-/// A search whose every state fits in this many dense entries (a small map: a 32x32
-/// maze's ~700 cells up to its horizon) uses the dense table from its first node: one
-/// load per state where the hash table costs a hash and a probe.
-pub const DENSE_FROM_START: usize = 1 << 20;
+/// On a map of at most [`DENSE_FROM_START`]` / 256` cells (a 32x32 map) a search uses the
+/// dense table from its first node, for the states below `t = DENSE_FROM_START / cells`
+/// (at least 256): one load per state where the hash table costs a hash and a probe,
+/// for 1 MB of table per scratch.
+pub const DENSE_FROM_START: usize = 1 << 18;
 
 /// Nodes above this `t` are never generated; see [`FocalSearch::search`].
 fn horizon(grid: &Grid, constraints: &ConstraintSet) -> u32 {
@@ -222,7 +223,8 @@ pub struct FocalSearch {
     /// `dense[t * dense_cells + cell]` (node id + 1, 0: not visited) and keeps them
     /// there: one load where a probe of a hash table too large for the cache was two
     /// misses. Small searches stay in the hash table, which their few states keep in
-    /// cache, but on a map small enough for [`DENSE_FROM_START`] every state is dense. `dense` is sized to at most [`DENSE_ENTRIES`] and cleared through the node
+    /// cache, but on a map small enough for [`DENSE_FROM_START`] the early states are dense
+    /// from the start. `dense` is sized to at most [`DENSE_ENTRIES`] and cleared through the node
     /// list, so a search pays only for the states it generated.
     visited: HashMap<u64, u32>,
     dense: Vec<u32>,
@@ -297,7 +299,7 @@ impl FocalSearch {
         let id = self.nodes.len() as u32;
         self.nodes.push(node);
         if id == DENSE_AFTER && self.window == 0 {
-            self.go_dense();
+            self.go_dense(DENSE_ENTRIES);
         }
         let b = (node.f - self.f_base) as usize;
         if b >= self.buckets.len() {
@@ -423,8 +425,8 @@ impl FocalSearch {
             in_focal: false,
             terminal: false,
         };
-        if (max_t as usize + 1).saturating_mul(q.grid.num_cells()) <= DENSE_FROM_START {
-            self.go_dense();
+        if q.grid.num_cells() * 256 <= DENSE_FROM_START {
+            self.go_dense(DENSE_FROM_START);
         }
         let root_id = self.push_node(root, threshold);
         if self.window > 0 {
@@ -597,8 +599,8 @@ impl FocalSearch {
     /// Moves the search's states with `t < window` into the dense table (the map may be
     /// too large for any window: then it stays 0 and everything stays hashed).
     #[cold]
-    fn go_dense(&mut self) {
-        self.window = (DENSE_ENTRIES / self.dense_cells.max(1)).min(self.max_t as usize + 1) as u32;
+    fn go_dense(&mut self, entries: usize) {
+        self.window = (entries / self.dense_cells.max(1)).min(self.max_t as usize + 1) as u32;
         let need = self.window as usize * self.dense_cells;
         if self.dense.len() < need {
             self.dense.resize(need, 0);

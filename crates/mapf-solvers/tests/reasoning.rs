@@ -592,13 +592,16 @@ fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
     }
 }
 
-/// The high-level heuristics (docs/design.md section 2.10), CG and WDG, on the maps with
-/// corridors and on random tiny maps, against the exact solver: every plan of serial
-/// ECBS, serial EECBS and DP-EECBS on 2 threads with `--hl-heuristic cg` or `wdg` (the
+/// The high-level heuristics (docs/design.md section 2.10), CG, WDG and WDG over every
+/// pair, on the maps with corridors and on random tiny maps, against the exact solver:
+/// every plan of serial ECBS, serial EECBS and DP-EECBS on 2 threads with
+/// `--hl-heuristic cg`, `wdg` or `wdg-all` (the
 /// reasonings on for every other case, as the pair searches always have them) is valid
 /// with `LB <= OPT` and `SOC <= w * LB`, no solvable instance ends `Infeasible`, and the
 /// root's lower bound with the heuristic, which is at least the plain one, is at most
-/// OPT. The test fails if the heuristics never raise a root's bound above the plain one.
+/// OPT, and WDG over every pair's is at least WDG's. The test fails if the heuristics
+/// never raise a root's bound above the plain one, or if WDG over every pair never
+/// searches a pair that WDG leaves out.
 #[test]
 fn the_high_level_heuristics_keep_the_bounds() {
     #[derive(Debug, Default)]
@@ -606,19 +609,20 @@ fn the_high_level_heuristics_keep_the_bounds() {
         cases: u64,
         runs: u64,
         solved: u64,
-        /// Roots whose bound the heuristic raised, per heuristic (cg, wdg), and the
-        /// total it added.
-        raised: [u64; 2],
-        added: [u64; 2],
+        /// Roots whose bound the heuristic raised, per heuristic (cg, wdg, wdg-all),
+        /// and the total it added.
+        raised: [u64; 3],
+        added: [u64; 3],
     }
     let tally = RefCell::new(Tally::default());
-    let heuristics = [HlHeuristic::Cg, HlHeuristic::Wdg];
+    let heuristics = [HlHeuristic::Cg, HlHeuristic::Wdg, HlHeuristic::WdgAll];
     let check_case = |case: Case| {
         let inst = case.instance();
         let opt = test_support::optimum(&inst).or_else(fail)?;
         let cap = if opt.is_some() { CAP } else { SMALL_CAP };
         let reasoning = if tally.borrow().cases % 2 == 0 { ALL } else { OFF };
         tally.borrow_mut().cases += 1;
+        let mut root_lbs = [0u64; 3];
         for (i, h) in heuristics.into_iter().enumerate() {
             for w in WS {
                 for (algo, threads) in [(Algo::Ecbs, 1), (Algo::Eecbs, 1), (Algo::DpEecbs, 2)] {
@@ -652,6 +656,10 @@ fn the_high_level_heuristics_keep_the_bounds() {
             if root.lb < plain || root.lb > opt {
                 return fail(format!("{h:?}: root LB {} against plain {plain} and OPT {opt}", root.lb));
             }
+            root_lbs[i] = root.lb;
+            if h == HlHeuristic::WdgAll && root.lb < root_lbs[1] {
+                return fail(format!("wdg-all's root LB {} below wdg's {}", root.lb, root_lbs[1]));
+            }
             let mut t = tally.borrow_mut();
             t.raised[i] += u64::from(root.lb > plain);
             t.added[i] += root.lb - plain;
@@ -668,6 +676,52 @@ fn the_high_level_heuristics_keep_the_bounds() {
     assert!(t.raised.iter().all(|&n| n >= 3), "a heuristic that never raises a root: {t:?}");
 }
 
+/// WDG over every pair against WDG on the roots of a fixed sample of the same cases: its
+/// bound is never lower, and it searches pairs that WDG leaves out (those without a
+/// cardinal conflict). On these tiny roots those pairs never raise the bound; where they
+/// do, deeper in larger trees, docs/experiment-results.md section 30 measures.
+#[test]
+fn wdg_over_every_pair_searches_more_pairs_and_bounds_no_lower() {
+    #[derive(Debug, Default)]
+    struct Tally {
+        roots: u64,
+        more_pairs: u64,
+    }
+    let tally = RefCell::new(Tally::default());
+    let check_case = |case: Case| {
+        let inst = case.instance();
+        if shell::precheck(&inst, 1.0, &Budget::unlimited()).is_some() {
+            return Ok(());
+        }
+        let mut roots = Vec::new();
+        for h in [HlHeuristic::Wdg, HlHeuristic::WdgAll] {
+            let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
+            let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
+            let budget = Budget::unlimited();
+            let Ok(mut root) = ex.root(&budget) else { return Ok(()) };
+            ex.evaluate_root(&mut root, &budget);
+            roots.push((root.lb, ex.hl.counters.pair_searches));
+        }
+        let [(wdg, wdg_pairs), (all, all_pairs)] = roots[..] else { unreachable!() };
+        if all < wdg || all_pairs < wdg_pairs {
+            return fail(format!(
+                "wdg-all: LB {all} and {all_pairs} pair searches against wdg's {wdg} and {wdg_pairs}"
+            ));
+        }
+        let mut t = tally.borrow_mut();
+        t.roots += 1;
+        t.more_pairs += u64::from(all_pairs > wdg_pairs);
+        Ok(())
+    };
+    let mut result = test_support::seeded_runner(300, 19).run(&built_cases(), check_case);
+    if result.is_ok() {
+        result = test_support::seeded_runner(300, 19).run(&cases(2..=6, 0.8, 1..=3, false), check_case);
+    }
+    let t = tally.into_inner();
+    test_support::settle("wdg over every pair", &t, result);
+    assert!(t.more_pairs >= 10, "wdg-all searches no pair that wdg leaves out: {t:?}");
+}
+
 /// Two agents that must pass each other in a corridor with one bay: the plain root
 /// bound is the sum of their distances, and WDG's pair search finds how much the pass
 /// costs, so its root bound is the optimum; CG adds 1 for the cardinal conflict.
@@ -678,7 +732,7 @@ fn a_pass_in_a_corridor_raises_the_root_bound() {
     let inst = case.instance();
     let opt = test_support::optimum(&inst).unwrap().expect("solvable");
     let mut bounds = Vec::new();
-    for h in [HlHeuristic::Zero, HlHeuristic::Cg, HlHeuristic::Wdg] {
+    for h in HlHeuristic::ALL {
         let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
         let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
         let budget = Budget::unlimited();
@@ -689,5 +743,6 @@ fn a_pass_in_a_corridor_raises_the_root_bound() {
     assert_eq!(bounds[0], 12, "the sum of distances");
     assert_eq!(bounds[1], 13, "one cardinal conflict");
     assert_eq!(bounds[2], opt, "the pair's optimum: {bounds:?}");
+    assert_eq!(bounds[3], opt, "wdg-all searches the same pair: {bounds:?}");
     assert!(opt > 13);
 }
