@@ -426,7 +426,7 @@ pub(crate) mod tests {
 
     #[test]
     fn parallel_rounds_keep_plans_valid_and_repeat_exactly() {
-        let mut clashes = 0;
+        let (mut clashes, mut moves) = (0, 0);
         for seed in 0..6 {
             let (inst, plan) = random_plan(14, 50, seed);
             let n = inst.num_agents();
@@ -450,13 +450,17 @@ pub(crate) mod tests {
                 let after: u64 = paths.iter().map(|p| cost(p)).sum();
                 assert!(after < before, "seed {seed}, {threads} threads, {n} agents: SOC {before} -> {after}");
                 assert_eq!((figures.soc_before, figures.threads), (before, threads as u64));
-                assert!(figures.tried <= 300 && figures.kept + figures.clashed <= figures.tried);
+                assert!(figures.tried <= 300 && figures.kept + figures.clashed + figures.moved <= figures.tried);
                 if threads == 1 {
                     assert_eq!(figures.clashed, 0, "one thread plans every group against the last commit");
                 }
                 clashes += figures.clashed;
+                moves += figures.moved;
             }
         }
+        // Groups that come back at their old cost are committed as sideways moves (and
+        // the plans above stay valid and repeat with them).
+        assert!(moves > 0, "no sideways move");
         // Groups of one round meet often enough on these maps for the commit check to
         // have refused some: the test sees it work.
         assert!(clashes > 0, "no group clashed with another of its round");

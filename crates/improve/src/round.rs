@@ -33,7 +33,11 @@ pub(crate) struct Round {
 /// What became of one replanning attempt.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Fate {
+    /// Cheaper, and committed.
     Kept,
+    /// A group at the same cost, committed: a sideways move, which lets the next groups
+    /// start from other paths.
+    Moved,
     /// No cheaper paths found (within the searches' limits).
     NotCheaper,
     /// Cheaper, but colliding with a group committed before it in the same round.
@@ -43,6 +47,7 @@ pub(crate) enum Fate {
 pub(crate) fn tally(report: &mut ImproveFigures, fate: Fate) {
     match fate {
         Fate::Kept => report.kept += 1,
+        Fate::Moved => report.moved += 1,
         Fate::Clashed => report.clashed += 1,
         Fate::NotCheaper => {}
     }
@@ -91,10 +96,11 @@ impl Round {
             for g in groups.iter() {
                 let fate = match replan(s, paths, g, lb, w, true) {
                     Some(fresh) => {
+                        let fate = gain(paths, g, &fresh);
                         for (&a, p) in g.iter().zip(fresh) {
                             paths[a] = p;
                         }
-                        Fate::Kept
+                        fate
                     }
                     None => Fate::NotCheaper,
                 };
@@ -112,6 +118,7 @@ impl Round {
                 continue;
             };
             let ok = commit(&mut workers.first_mut().table, paths, members, &fresh);
+            let fate = if ok { gain(paths, members, &fresh) } else { Fate::Clashed };
             if ok {
                 for w in workers.iter_mut().skip(1) {
                     swap_in(&mut w.table, paths, members, &fresh);
@@ -120,10 +127,19 @@ impl Round {
                     paths[a] = p;
                 }
             }
-            kept.push(if ok { Fate::Kept } else { Fate::Clashed });
+            kept.push(fate);
         }
         kept
     }
+}
+
+/// What committing `fresh` for `members` does: [`Fate::Kept`] if it is cheaper than their
+/// paths, else [`Fate::Moved`] (the same cost).
+fn gain(paths: &[Vec<Cell>], members: &[usize], fresh: &[Vec<Cell>]) -> Fate {
+    let old: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
+    let new: u64 = fresh.iter().map(|p| cost(p)).sum();
+    debug_assert!(new <= old, "a group is replanned within its old cost");
+    if new < old { Fate::Kept } else { Fate::Moved }
 }
 
 /// Replaces `members`' paths in `table` by `fresh` if each fits there; otherwise leaves
@@ -165,8 +181,9 @@ fn swap_in(table: &mut Reservations, paths: &[Vec<Cell>], members: &[usize], fre
 }
 
 /// Replans `members` in order against everyone else in the worker's table. Returns the
-/// new paths if their costs sum to less than the old ones'. The table is left as it was,
-/// except that with `keep` it holds the new paths when they are returned.
+/// new paths if their costs sum to less than the old ones', or, for a group of more
+/// than one, to as much (a sideways move). The table is left as it was, except that
+/// with `keep` it holds the new paths when they are returned.
 fn replan(
     s: Setting<'_>,
     paths: &[Vec<Cell>],
@@ -176,7 +193,11 @@ fn replan(
     keep: bool,
 ) -> Option<Vec<Vec<Cell>>> {
     let Worker { table, search } = worker;
+    // What the new paths must sum to less than: a group may come back at its old cost
+    // (a sideways move, [`Fate::Moved`]: the next groups start from other paths), a
+    // single agent only cheaper (it is tried alone once, where a move would not pay).
     let old_sum: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
+    let ceiling = old_sum + u64::from(members.len() > 1);
     for &a in members {
         table.remove(a as u32, &paths[a]);
     }
@@ -185,8 +206,8 @@ fn replan(
     let mut ok = true;
     for &a in members {
         rest_lb -= lb[a];
-        // The most this agent may cost for the group to come out cheaper.
-        let Some(room) = old_sum.checked_sub(1 + spent + rest_lb) else {
+        // The most this agent may cost for the group to come in under its ceiling.
+        let Some(room) = ceiling.checked_sub(1 + spent + rest_lb) else {
             ok = false;
             break;
         };

@@ -155,6 +155,8 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
         // Cheaper groups that met a group committed before them in a parallel round.
         let clashed =
             if imp.clashed > 0 { format!(", {} clashed with another group", imp.clashed) } else { String::new() };
+        // Groups committed at their old cost.
+        let moved = if imp.moved > 0 { format!(", {} moved at the same cost", imp.moved) } else { String::new() };
         let cut = if signal.is_some() { " (interrupted)" } else { "" };
         // How far from optimal it can be at most: no plan costs less than the distances.
         let ratio = if imp.sum_dist > 0 {
@@ -163,7 +165,7 @@ pub fn run(args: &SolveArgs) -> CliResult<Code> {
             String::new()
         };
         say(format!(
-            "improved: SOC {} -> {soc}{ratio} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{clashed}){cut}",
+            "improved: SOC {} -> {soc}{ratio} in {:.3} s on {} thread{} ({} of {} replanning attempts kept{moved}{clashed}){cut}",
             imp.soc_before,
             ms / 1e3,
             imp.threads,

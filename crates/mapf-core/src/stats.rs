@@ -171,6 +171,10 @@ pub struct ImproveFigures {
     /// committed before them in the same parallel round (they keep their old paths).
     #[serde(default)]
     pub clashed: u64,
+    /// Groups replanned at the same cost and committed (sideways moves: the plan changes,
+    /// its SOC does not).
+    #[serde(default)]
+    pub moved: u64,
     /// The threads it ran on (1 also when the OS refused more; 0 in figures from before
     /// this field).
     #[serde(default)]
