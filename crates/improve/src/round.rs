@@ -117,6 +117,11 @@ impl Round {
                 kept.push(Fate::NotCheaper);
                 continue;
             };
+            // the same paths back: nothing to commit
+            if gain(paths, members, &fresh) == Fate::NotCheaper {
+                kept.push(Fate::NotCheaper);
+                continue;
+            }
             let ok = commit(&mut workers.first_mut().table, paths, members, &fresh);
             let fate = if ok { gain(paths, members, &fresh) } else { Fate::Clashed };
             if ok {
@@ -134,12 +139,19 @@ impl Round {
 }
 
 /// What committing `fresh` for `members` does: [`Fate::Kept`] if it is cheaper than their
-/// paths, else [`Fate::Moved`] (the same cost).
+/// paths, [`Fate::Moved`] at the same cost, and [`Fate::NotCheaper`] if the paths are
+/// the old ones (nothing to commit).
 fn gain(paths: &[Vec<Cell>], members: &[usize], fresh: &[Vec<Cell>]) -> Fate {
     let old: u64 = members.iter().map(|&a| cost(&paths[a])).sum();
     let new: u64 = fresh.iter().map(|p| cost(p)).sum();
     debug_assert!(new <= old, "a group is replanned within its old cost");
-    if new < old { Fate::Kept } else { Fate::Moved }
+    if new < old {
+        Fate::Kept
+    } else if members.iter().zip(fresh).all(|(&a, p)| paths[a] == *p) {
+        Fate::NotCheaper
+    } else {
+        Fate::Moved
+    }
 }
 
 /// Replaces `members`' paths in `table` by `fresh` if each fits there; otherwise leaves
