@@ -117,13 +117,13 @@ impl Round {
                 kept.push(Fate::NotCheaper);
                 continue;
             };
+            let fate = gain(paths, members, &fresh);
             // the same paths back: nothing to commit
-            if gain(paths, members, &fresh) == Fate::NotCheaper {
-                kept.push(Fate::NotCheaper);
+            if fate == Fate::NotCheaper {
+                kept.push(fate);
                 continue;
             }
             let ok = commit(&mut workers.first_mut().table, paths, members, &fresh);
-            let fate = if ok { gain(paths, members, &fresh) } else { Fate::Clashed };
             if ok {
                 for w in workers.iter_mut().skip(1) {
                     swap_in(&mut w.table, paths, members, &fresh);
@@ -132,7 +132,7 @@ impl Round {
                     paths[a] = p;
                 }
             }
-            kept.push(fate);
+            kept.push(if ok { fate } else { Fate::Clashed });
         }
         kept
     }
