@@ -594,6 +594,25 @@ fn a_goal_inside_a_corridor_takes_the_corridor_target_split() {
     }
 }
 
+/// A root of serial ECBS at w = 1 evaluated with a heuristic: its plain lower bound, the
+/// bound with the heuristic, and the pair searches that took.
+struct EvaluatedRoot {
+    plain: u64,
+    lb: u64,
+    pair_searches: u64,
+}
+
+/// `inst`'s root evaluated with heuristic `h` (`None` when no root is built).
+fn evaluated_root(inst: &Instance, h: HlHeuristic) -> Option<EvaluatedRoot> {
+    let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
+    let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
+    let budget = Budget::unlimited();
+    let mut root = ex.root(&budget).ok()?;
+    let plain = root.lb;
+    ex.evaluate_root(&mut root, &budget);
+    Some(EvaluatedRoot { plain, lb: root.lb, pair_searches: ex.hl.counters.pair_searches })
+}
+
 /// The high-level heuristics (docs/design.md section 2.10), CG, WDG and WDG over every
 /// pair, on the maps with corridors and on random tiny maps, against the exact solver:
 /// every plan of serial ECBS, serial EECBS and DP-EECBS on 2 threads with
@@ -649,22 +668,18 @@ fn the_high_level_heuristics_keep_the_bounds() {
             if shell::precheck(&inst, 1.0, &Budget::unlimited()).is_some() {
                 continue;
             }
-            let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
-            let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
-            let budget = Budget::unlimited();
-            let Ok(mut root) = ex.root(&budget) else { continue };
-            let plain = root.lb;
-            ex.evaluate_root(&mut root, &budget);
-            if root.lb < plain || root.lb > opt {
-                return fail(format!("{h:?}: root LB {} against plain {plain} and OPT {opt}", root.lb));
+            let Some(root) = evaluated_root(&inst, h) else { continue };
+            let (plain, lb) = (root.plain, root.lb);
+            if lb < plain || lb > opt {
+                return fail(format!("{h:?}: root LB {lb} against plain {plain} and OPT {opt}"));
             }
-            root_lbs[i] = root.lb;
-            if h == HlHeuristic::WdgAll && root.lb < root_lbs[1] {
-                return fail(format!("wdg-all's root LB {} below wdg's {}", root.lb, root_lbs[1]));
+            root_lbs[i] = lb;
+            if h == HlHeuristic::WdgAll && lb < root_lbs[1] {
+                return fail(format!("wdg-all's root LB {lb} below wdg's {}", root_lbs[1]));
             }
             let mut t = tally.borrow_mut();
-            t.raised[i] += u64::from(root.lb > plain);
-            t.added[i] += root.lb - plain;
+            t.raised[i] += u64::from(lb > plain);
+            t.added[i] += lb - plain;
         }
         Ok(())
     };
@@ -697,12 +712,8 @@ fn wdg_over_every_pair_searches_more_pairs_and_bounds_no_lower() {
         }
         let mut roots = Vec::new();
         for h in [HlHeuristic::Wdg, HlHeuristic::WdgAll] {
-            let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
-            let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
-            let budget = Budget::unlimited();
-            let Ok(mut root) = ex.root(&budget) else { return Ok(()) };
-            ex.evaluate_root(&mut root, &budget);
-            roots.push((root.lb, ex.hl.counters.pair_searches));
+            let Some(root) = evaluated_root(&inst, h) else { return Ok(()) };
+            roots.push((root.lb, root.pair_searches));
         }
         let [(wdg, wdg_pairs), (all, all_pairs)] = roots[..] else { unreachable!() };
         if all < wdg || all_pairs < wdg_pairs {
@@ -735,12 +746,7 @@ fn a_pass_in_a_corridor_raises_the_root_bound() {
     let opt = test_support::optimum(&inst).unwrap().expect("solvable");
     let mut bounds = Vec::new();
     for h in HlHeuristic::ALL {
-        let config = EcbsConfig { w: 1.0, heuristic: h, ..EcbsConfig::default() };
-        let mut ex = shell::expander(Arc::new(Problem::new(inst.clone(), 1.0)), &config);
-        let budget = Budget::unlimited();
-        let mut root = ex.root(&budget).unwrap();
-        ex.evaluate_root(&mut root, &budget);
-        bounds.push(root.lb);
+        bounds.push(evaluated_root(&inst, h).expect("a root").lb);
     }
     assert_eq!(bounds[0], 12, "the sum of distances");
     assert_eq!(bounds[1], 13, "one cardinal conflict");
