@@ -208,20 +208,7 @@ mod tests {
         let mut next = crate::test_rng(0x2545_f491_4f6c_dd1d);
         let mut arrival = Arrival::new();
         for _ in 0..400 {
-            let cons: Vec<Constraint> = (0..next(8))
-                .map(|_| {
-                    let cell = Cell(next(cells));
-                    let t = next(10);
-                    match next(4) {
-                        0 | 1 => Constraint::Vertex { cell, t },
-                        2 => Constraint::Range { cell, lo: t, hi: t + next(4) },
-                        _ => {
-                            let to = grid.neighbors(cell).next().unwrap_or(cell);
-                            Constraint::Edge { from: cell, to, t }
-                        }
-                    }
-                })
-                .collect();
+            let cons = crate::random_constraints(&grid, &mut next, (8, 10), false);
             let (start, target) = (Cell(next(cells)), Cell(next(cells)));
             let set = ConstraintSet::new(target, cons.iter().copied());
             let not_from = (next(3) == 0).then(|| grid.neighbors(target).next()).flatten();

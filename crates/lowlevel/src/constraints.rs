@@ -60,6 +60,8 @@ pub struct ConstraintSet {
     edge_cells: Vec<u64>,
     /// An [`Constraint::AvoidFrom`] names the agent's own goal: it can never rest there.
     goal_avoided: bool,
+    /// Some [`Constraint::AvoidFrom`] closes a cell for good.
+    closes_for_good: bool,
     max_t: u32,
     earliest_goal: u32,
 }
@@ -80,6 +82,7 @@ impl ConstraintSet {
         self.vertex_cells.clear();
         self.edge_cells.clear();
         self.goal_avoided = false;
+        self.closes_for_good = false;
         self.max_t = 0;
         self.earliest_goal = 0;
         for c in constraints {
@@ -101,6 +104,7 @@ impl ConstraintSet {
                     mark(&mut self.vertex_cells, cell);
                     add_range(self.ranges.entry(cell.0).or_default(), t, u32::MAX);
                     self.goal_avoided |= cell == goal;
+                    self.closes_for_good = true;
                 }
                 Constraint::Range { cell, lo, hi } => {
                     if lo > hi {
@@ -139,6 +143,13 @@ impl ConstraintSet {
     /// its goal from some time on.
     pub fn may_rest(&self) -> bool {
         !self.goal_avoided
+    }
+
+    /// Whether some cell is closed to the agent for good (an [`Constraint::AvoidFrom`]):
+    /// without one, every cell of the agent's part of the map is open again after
+    /// [`ConstraintSet::max_time`], so the goal can always be reached in the end.
+    pub fn closes_for_good(&self) -> bool {
+        self.closes_for_good
     }
 
     #[inline]

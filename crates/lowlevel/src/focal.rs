@@ -13,6 +13,7 @@
 //! The search returns a path of cost `<= w * f_min` and `f_min` itself, a lower bound on
 //! the agent's optimal cost under its constraints.
 
+use crate::arrival::{Arrival, ArrivalQuery};
 use crate::cat::Cat;
 use crate::constraints::ConstraintSet;
 use crate::dist::{DistTable, UNREACHABLE};
@@ -126,6 +127,8 @@ pub struct Counters {
     pub dives: u64,
     /// Searches that passed `8 * effort_cap` expansions without a goal and took A* order.
     pub backstops: u64,
+    /// Searches ended by the walled-in check ([`WALLED_CHECK_AFTER`]).
+    pub walled: u64,
 }
 
 /// At most this many entries (4 bytes each) in the dense part of the visited table: all
@@ -140,6 +143,27 @@ pub const DENSE_AFTER: u32 = 8192;
 /// (at least 256): one load per state where the hash table costs a hash and a probe,
 /// for 1 MB of table per scratch.
 pub const DENSE_FROM_START: usize = 1 << 18;
+
+/// A search whose constraints close a cell for good ([`ConstraintSet::closes_for_good`])
+/// asks, once it has expanded this many times the map's cells (and at least a quarter
+/// of what the check can cost), whether its goal can be reached at all within its
+/// horizon ([`Arrival`]: a breadth-first search over the time layers up to the last
+/// constraint, then over the cells). Target reasoning's child that keeps an agent off
+/// another's goal for good can wall its own goal off: such a search then fails only
+/// after expanding every state up to its horizon, the last constraint's time plus the
+/// number of cells (about 500,000 on a 32x32 maze). The check costs at most one visit
+/// per cell and time layer up to the last constraint, then one per cell.
+pub const WALLED_CHECK_AFTER: u64 = 2;
+
+/// When a search under `constraints` runs the walled-off check ([`WALLED_CHECK_AFTER`]):
+/// never without a cell closed for good.
+fn walled_check_at(grid: &Grid, constraints: &ConstraintSet) -> u64 {
+    if !constraints.closes_for_good() {
+        return u64::MAX;
+    }
+    let layers = (constraints.max_time() as u64 + 2) / 4;
+    WALLED_CHECK_AFTER.max(layers).saturating_mul(grid.num_cells() as u64)
+}
 
 /// Nodes above this `t` are never generated; see [`FocalSearch::search`].
 fn horizon(grid: &Grid, constraints: &ConstraintSet) -> u32 {
@@ -254,6 +278,8 @@ pub struct FocalSearch {
     /// trimmed below it.
     earliest: u32,
     goal_visits: Vec<u32>,
+    /// The walled-in check's scratch ([`WALLED_CHECK_AFTER`]).
+    arrival: Arrival,
     /// Totals over every search run with this object.
     pub counters: Counters,
 }
@@ -273,6 +299,7 @@ impl FocalSearch {
             + self.buckets.iter().map(|b| b.capacity() * 4 + size_of::<Vec<u32>>()).sum::<usize>()
             + (self.focal.capacity() + self.astar.capacity()) * size_of::<u128>()
             + self.goal_visits.capacity() * 4
+            + self.arrival.bytes()
     }
 
     fn reset(&mut self, f_base: u32, cells: usize, max_t: u32) {
@@ -393,11 +420,26 @@ impl FocalSearch {
         }
     }
 
+    /// Whether no path reaches `q.goal` by `max_t` at all, the CAT and the bound aside
+    /// (the moves the search makes, by the same constraints).
+    fn walled_off(&mut self, q: &Query<'_>, max_t: u32) -> bool {
+        let aq = ArrivalQuery {
+            grid: q.grid,
+            start: q.start,
+            target: q.goal,
+            constraints: q.constraints,
+            not_from: None,
+            limit: max_t,
+        };
+        self.arrival.earliest(&aq).is_none()
+    }
+
     /// Runs the search.
     ///
     /// Time is bounded by the last constraint time plus the number of cells: after the
     /// last constraint a shortest path needs fewer steps than there are cells, so no
-    /// optimal path is cut, and an agent that constraints have walled in fails quickly.
+    /// optimal path is cut. An agent whose goal constraints have walled off for good fails
+    /// once the check of [`WALLED_CHECK_AFTER`] finds no way to it.
     pub fn search(&mut self, q: &Query<'_>) -> Result<Found, Failure> {
         let earliest = q.constraints.earliest_goal_time();
         let max_t = horizon(q.grid, q.constraints);
@@ -438,6 +480,7 @@ impl FocalSearch {
         let mut expanded_here = 0u64;
         let cap = q.effort_cap.unwrap_or(u64::MAX);
         let backstop = q.backstop.unwrap_or(cap.saturating_mul(8));
+        let check_at = walled_check_at(q.grid, q.constraints);
         // Best goal node generated within the bound: (conflicts incl. later visits, id).
         let mut best: Option<(u32, u32)> = None;
         // Whether FOCAL has taken `DIVE_GREED`'s order (once past the cap without a goal).
@@ -512,6 +555,10 @@ impl FocalSearch {
             self.nodes[id as usize].closed = true;
             self.counters.expanded += 1;
             expanded_here += 1;
+            if expanded_here == check_at && self.walled_off(q, max_t) {
+                self.counters.walled += 1;
+                return Err(Failure::NoPath);
+            }
             // a penalized backstop runs until it pops a goal (its order weighs conflicts)
             if let Some((c, best_id)) = best
                 && expanded_here >= cap
@@ -811,6 +858,73 @@ mod tests {
         let mut cons: Vec<Constraint> = (1..30).map(|t| Constraint::Vertex { cell: fx.start, t }).collect();
         cons.extend((1..30).map(|t| Constraint::Vertex { cell: mid, t }));
         assert_eq!(run(&fx, &cons, &Cat::new(3), 2.0), Err(Failure::NoPath));
+    }
+
+    #[test]
+    fn a_goal_walled_off_for_good_fails_after_the_check() {
+        // The goal's two neighbours are closed from t = 0 on: no way in, ever. Without
+        // the check the search would expand every state up to its horizon (about
+        // 400 cells x 400 times).
+        let pic = vec!["....................".to_string(); 20].join("\n");
+        let fx = fixture(&pic, (0, 0), (19, 19));
+        let at = |x, y| fx.grid.cell_at(x, y).unwrap();
+        let cons = [Constraint::AvoidFrom { cell: at(18, 19), t: 0 }, Constraint::AvoidFrom { cell: at(19, 18), t: 0 }];
+        let cs = ConstraintSet::new(fx.goal, cons.iter().copied());
+        let mut search = FocalSearch::new();
+        let cat = Cat::new(fx.grid.num_cells());
+        assert_eq!(search.search(&query(&fx, &cs, &cat, 2.0)), Err(Failure::NoPath));
+        assert_eq!(search.counters.walled, 1);
+        assert_eq!(search.counters.expanded, walled_check_at(&fx.grid, &cs));
+        assert_eq!(walled_check_at(&fx.grid, &cs), WALLED_CHECK_AFTER * fx.grid.num_cells() as u64);
+        // closed only from t = 50 on, the way is open before: found, no check fired
+        let late =
+            [Constraint::AvoidFrom { cell: at(18, 19), t: 50 }, Constraint::AvoidFrom { cell: at(19, 18), t: 50 }];
+        let cs = ConstraintSet::new(fx.goal, late.iter().copied());
+        assert_eq!(search.search(&query(&fx, &cs, &cat, 1.0)).map(|f| f.cost), Ok(38));
+        assert_eq!(search.counters.walled, 1);
+    }
+
+    #[test]
+    fn searches_with_cells_closed_for_good_match_a_search_over_every_time_step() {
+        // Random constraints, many of them closing cells for good, on a small map: the
+        // search at w = 1 fails exactly when no arrival on the goal at or after its
+        // earliest goal time exists up to the horizon, and otherwise costs the first such
+        // arrival (a breadth-first search over every time layer).
+        let grid = Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..");
+        let cells = grid.num_cells() as u32;
+        let mut next = crate::test_rng(0x9e37_79b9_7f4a_7c15);
+        let mut search = FocalSearch::new();
+        let mut failed = 0;
+        for _ in 0..2000 {
+            let cons = crate::random_constraints(&grid, &mut next, (10, 12), true);
+            let (start, goal) = (Cell(next(cells)), Cell(next(cells)));
+            let fx = Fixture { dist: DistTable::bfs(&grid, goal), grid: grid.clone(), start, goal };
+            let cs = ConstraintSet::new(goal, cons.iter().copied());
+            let max_t = horizon(&grid, &cs);
+            let mut layer = vec![!cs.vertex_blocked(start, 0) && cs.may_rest(); cells as usize];
+            layer.iter_mut().enumerate().for_each(|(c, v)| *v &= c == start.idx());
+            let mut expected = None;
+            for t in 0..=max_t {
+                if t >= cs.earliest_goal_time() && layer[goal.idx()] {
+                    expected = Some(t);
+                    break;
+                }
+                let mut after = vec![false; cells as usize];
+                for c in (0..cells).map(Cell).filter(|c| layer[c.idx()]) {
+                    for v in std::iter::once(c).chain(grid.neighbors(c)) {
+                        if !cs.vertex_blocked(v, t + 1) && !cs.edge_blocked(c, v, t + 1) {
+                            after[v.idx()] = true;
+                        }
+                    }
+                }
+                layer = after;
+            }
+            let found = search.search(&query(&fx, &cs, &Cat::new(grid.num_cells()), 1.0));
+            assert_eq!(found.as_ref().ok().map(|f| f.cost), expected, "{cons:?} from {start:?} to {goal:?}");
+            failed += usize::from(expected.is_none());
+        }
+        // the sample holds failures, and some that the check ended
+        assert!(failed > 100 && search.counters.walled > 5, "{failed} failures, {} walled", search.counters.walled);
     }
 
     #[test]

@@ -32,3 +32,29 @@ pub(crate) fn test_rng(mut seed: u64) -> impl FnMut(u32) -> u32 {
         (seed % n as u64) as u32
     }
 }
+
+/// The tests' random constraint sets on `grid`: fewer than `most` constraints at times
+/// below `times`, vertex, range and edge ones, and with `avoid` also, a third of them,
+/// ones that close a cell for good ([`Constraint::AvoidFrom`]).
+#[cfg(test)]
+pub(crate) fn random_constraints(
+    grid: &mapf_core::Grid,
+    next: &mut impl FnMut(u32) -> u32,
+    (most, times): (u32, u32),
+    avoid: bool,
+) -> Vec<Constraint> {
+    use mapf_core::Cell;
+    let cells = grid.num_cells() as u32;
+    (0..next(most))
+        .map(|_| {
+            let cell = Cell(next(cells));
+            let t = next(times);
+            match next(if avoid { 6 } else { 4 }) {
+                0 | 1 => Constraint::Vertex { cell, t },
+                2 => Constraint::Range { cell, lo: t, hi: t + next(5) },
+                3 => Constraint::Edge { from: cell, to: grid.neighbors(cell).next().unwrap_or(cell), t },
+                _ => Constraint::AvoidFrom { cell, t },
+            }
+        })
+        .collect()
+}
