@@ -103,10 +103,11 @@ impl Distribution {
 
     /// The high-level heuristic thread `me` uses under this rule, given the
     /// configuration's and [`DpConfig::helper_heuristic`]: the portfolio's odd threads
-    /// take the helper's when the configuration has none.
+    /// take the helper's unless it is [`HlHeuristic::Zero`], every other thread the
+    /// configuration's.
     pub fn heuristic(self, me: usize, configured: HlHeuristic, helper: HlHeuristic) -> HlHeuristic {
         match self {
-            Distribution::Portfolio if me % 2 == 1 && configured == HlHeuristic::Zero => helper,
+            Distribution::Portfolio if me % 2 == 1 && helper != HlHeuristic::Zero => helper,
             _ => configured,
         }
     }
@@ -250,20 +251,22 @@ pub struct DpConfig {
     /// `ecbs.reasoning` ([`Distribution::reasoning`]; the other rules do not use it).
     /// Default: all three ([`DEFAULT_HELPER_REASONING`]).
     pub helper_reasoning: Reasoning,
-    /// The high-level heuristic of the portfolio's odd threads when `ecbs.heuristic` is
-    /// [`HlHeuristic::Zero`] ([`Distribution::heuristic`]; the other rules do not use
-    /// it). Default: none; `mapf-solvers` gives DP-EECBS's helpers WDG
-    /// ([`default_helper_heuristic`]).
+    /// The high-level heuristic of the portfolio's odd threads, in place of
+    /// `ecbs.heuristic`, unless it is [`HlHeuristic::Zero`] ([`Distribution::heuristic`];
+    /// the other rules do not use it). Default: none; `mapf-solvers` gives DP-EECBS's
+    /// helpers WDG over every pair ([`default_helper_heuristic`]) unless told otherwise
+    /// (`--helper-heuristic`, or `--hl-heuristic` for every thread).
     pub helper_heuristic: HlHeuristic,
 }
 
 /// The high-level heuristic of the portfolio's odd threads when none is configured:
-/// WDG with EECBS's high level, the tight-bound solver, where it pays on the maps with
-/// corridors and rooms (docs/experiment-results.md, "tight-maps"); none with ECBS's,
-/// which `auto` picks for small instances at any bound.
+/// WDG over every pair in conflict with EECBS's high level, the tight-bound solver,
+/// where it pays on the maps with corridors and rooms (docs/experiment-results.md,
+/// "tight-maps", sections 26 and 32); none with ECBS's, which `auto` picks for small
+/// instances at any bound.
 pub fn default_helper_heuristic(high_level: HighLevel) -> HlHeuristic {
     match high_level {
-        HighLevel::Ees => HlHeuristic::Wdg,
+        HighLevel::Ees => HlHeuristic::WdgAll,
         HighLevel::Focal => HlHeuristic::Zero,
     }
 }
@@ -369,13 +372,16 @@ mod tests {
     }
 
     #[test]
-    fn the_portfolios_odd_threads_take_the_helpers_heuristic_when_none_is_configured() {
+    fn the_portfolios_odd_threads_take_the_helpers_heuristic() {
         let (p, wdg, zero) = (Distribution::Portfolio, HlHeuristic::Wdg, HlHeuristic::Zero);
         let threads: Vec<_> = (0..4).map(|me| p.heuristic(me, zero, wdg)).collect();
         assert_eq!(threads, [zero, wdg, zero, wdg]);
-        assert!((0..4).all(|me| p.heuristic(me, HlHeuristic::Cg, wdg) == HlHeuristic::Cg), "configured: every thread");
+        let (cg, all) = (HlHeuristic::Cg, HlHeuristic::WdgAll);
+        let threads: Vec<_> = (0..4).map(|me| p.heuristic(me, cg, all)).collect();
+        assert_eq!(threads, [cg, all, cg, all], "the helper's on the odd threads, the configured elsewhere");
+        assert!((0..4).all(|me| p.heuristic(me, cg, zero) == cg), "no helper's: the configured on every thread");
         assert!((0..4).all(|me| Distribution::Mixed.heuristic(me, zero, wdg) == zero));
-        assert_eq!(default_helper_heuristic(HighLevel::Ees), wdg);
+        assert_eq!(default_helper_heuristic(HighLevel::Ees), HlHeuristic::WdgAll);
         assert_eq!(default_helper_heuristic(HighLevel::Focal), zero);
         assert_eq!(DpConfig::default().helper_heuristic, zero);
     }

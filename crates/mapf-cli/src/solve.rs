@@ -399,6 +399,7 @@ mod tests {
             "--ll-greed",
             "--improve-threads",
             "--distribution",
+            "--helper-heuristic",
             "--no-bypass",
         ] {
             let at = help.find(knob).unwrap_or_else(|| panic!("{knob} not in {help}"));
@@ -425,6 +426,9 @@ mod tests {
         ] {
             assert!(help.contains(&format!("[default: {default}]")), "no [default: {default}] in {help}");
         }
+        let helper = dp_ecbs::default_helper_heuristic(ecbs_serial::HighLevel::Ees).name();
+        let helper = format!("[default: --hl-heuristic's, else {helper} for dp-eecbs]");
+        assert!(help.contains(&helper), "no {helper} in {help}");
         let greed = format!("[default: {} with pb-ecbs and pb-eecbs, else 0]", pb_ecbs::DEFAULT_GREED);
         assert!(help.contains(&greed), "no {greed} in {help}");
     }

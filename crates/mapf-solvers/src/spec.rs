@@ -138,10 +138,15 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rectangle_reasoning: Option<bool>,
 
-    /// Add an admissible heuristic to each node's LB (docs/design.md 2.10) [default: zero; odd DP-EECBS threads: wdg]
+    /// Add an admissible heuristic to each node's LB (docs/design.md 2.10) [default: zero; odd DP-EECBS threads: wdg-all]
     #[arg(long, value_name = "H", help_heading = TUNING, value_parser = parse::hl_heuristic())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hl_heuristic: Option<HlHeuristic>,
+
+    /// The odd DP portfolio threads' heuristic [default: --hl-heuristic's, else wdg-all for dp-eecbs]
+    #[arg(long, value_name = "H", help_heading = TUNING, value_parser = parse::hl_heuristic())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub helper_heuristic: Option<HlHeuristic>,
 
     /// how DP threads share the search (dp-eecbs: portfolio, mixed) [default: portfolio]
     #[arg(long, value_name = "RULE", help_heading = TUNING, value_parser = parse::distribution())]
@@ -254,6 +259,7 @@ impl Default for SolverSpec {
             corridor_reasoning: None,
             rectangle_reasoning: None,
             hl_heuristic: None,
+            helper_heuristic: None,
             distribution: None,
             alpha: None,
             min_yield: None,
@@ -315,6 +321,7 @@ impl SolverSpec {
             (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
             (opt("rectangle-reasoning", self.rectangle_reasoning.map(parse::on_off_name)), EVERY),
             (opt("hl-heuristic", self.hl_heuristic.map(HlHeuristic::name)), EVERY),
+            (opt("helper-heuristic", self.helper_heuristic.map(HlHeuristic::name)), DP),
             (
                 opt("distribution", self.distribution.map(Distribution::name)),
                 if self.distribution.is_none_or(Distribution::is_portfolio) { DP } else { DP_WORKERS },
@@ -372,6 +379,9 @@ impl SolverSpec {
         }
         if self.root_penalty.is_some_and(|k| k > parse::MAX_GREED) {
             return bad("--root-penalty", &format!("must be at most {}", parse::MAX_GREED));
+        }
+        if self.helper_heuristic.is_some() && self.distribution.is_some_and(|d| d != Distribution::Portfolio) {
+            return bad("--helper-heuristic", "only --distribution portfolio has helper threads");
         }
         if self.root_safe.is_some_and(|n| n > parse::MAX_ROOT_SAFE) {
             return bad("--root-safe", &format!("must be at most {}", parse::MAX_ROOT_SAFE));
@@ -452,7 +462,10 @@ impl SolverSpec {
                     corridor: self.corridor_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.corridor),
                     rectangle: self.rectangle_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.rectangle),
                 },
-                helper_heuristic: self.hl_heuristic.unwrap_or(dp_ecbs::default_helper_heuristic(high_level)),
+                helper_heuristic: self
+                    .helper_heuristic
+                    .or(self.hl_heuristic)
+                    .unwrap_or(dp_ecbs::default_helper_heuristic(high_level)),
             })),
             Algo::PbEcbs | Algo::PbEecbs => Box::new(PbEcbs::new(PbConfig {
                 ecbs,
@@ -624,6 +637,20 @@ mod tests {
             assert!(spec.options().ends_with(&format!("--hl-heuristic {}", h.name())), "{}", spec.options());
         }
         assert!(parse("--hl-heuristic wdgx").is_err());
+        let spec = parse("--algo dp-eecbs --helper-heuristic wdg-all").unwrap();
+        assert_eq!(spec.helper_heuristic, Some(HlHeuristic::WdgAll));
+        assert!(spec.options().ends_with("--helper-heuristic wdg-all"), "{}", spec.options());
+        assert!(spec.build().is_ok());
+        let from_toml: SolverSpec = toml::from_str("algo = \"dp-eecbs\"\nhelper_heuristic = \"wdg-all\"\n").unwrap();
+        assert_eq!(from_toml, spec);
+        for (line, says) in [
+            ("--algo eecbs --helper-heuristic wdg", "for --algo dp-ecbs or dp-eecbs only"),
+            ("--algo pb-ecbs --helper-heuristic wdg", "for --algo dp-ecbs or dp-eecbs only"),
+            ("--algo dp-eecbs --distribution mixed --helper-heuristic wdg", "only --distribution portfolio"),
+        ] {
+            let err = parse(line).unwrap().build().err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(err.contains(says), "{line}: {err}");
+        }
         let from_toml: SolverSpec = toml::from_str("algo = \"eecbs\"\nhl_heuristic = \"wdg\"\n").unwrap();
         assert_eq!(from_toml, parse("--algo eecbs --hl-heuristic wdg").unwrap());
         assert!(parse("--target-reasoning yes").is_err());
