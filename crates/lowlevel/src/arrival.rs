@@ -167,40 +167,6 @@ mod tests {
         assert_eq!(Arrival::new().earliest(&ArrivalQuery { limit: 3, ..q }), Some(3));
     }
 
-    /// The earliest arrival by a breadth-first search over every `(cell, t)` up to the
-    /// limit, with no pruning: what `earliest` must agree with.
-    fn brute(
-        grid: &Grid,
-        start: Cell,
-        target: Cell,
-        cons: &ConstraintSet,
-        not_from: Option<Cell>,
-        limit: u32,
-    ) -> Option<u32> {
-        if cons.vertex_blocked(start, 0) {
-            return None;
-        }
-        let mut layer = vec![start];
-        for t in 0..=limit {
-            if layer.contains(&target) {
-                return Some(t);
-            }
-            let mut next = Vec::new();
-            for &c in &layer {
-                for v in std::iter::once(c).chain(grid.neighbors(c)) {
-                    let closed = cons.vertex_blocked(v, t + 1)
-                        || cons.edge_blocked(c, v, t + 1)
-                        || (v == target && not_from == Some(c) && v != c);
-                    if !closed && !next.contains(&v) {
-                        next.push(v);
-                    }
-                }
-            }
-            layer = next;
-        }
-        None
-    }
-
     #[test]
     fn arrivals_match_a_search_over_every_time_step() {
         let grid = Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..");
@@ -216,7 +182,7 @@ mod tests {
             let q = ArrivalQuery { grid: &grid, start, target, constraints: &set, not_from, limit };
             assert_eq!(
                 arrival.earliest(&q),
-                brute(&grid, start, target, &set, not_from, limit),
+                crate::first_arrival(&grid, (start, target), &set, not_from, (0, limit)),
                 "{cons:?} from {start:?} to {target:?} not from {not_from:?} by {limit}"
             );
         }

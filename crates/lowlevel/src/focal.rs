@@ -900,25 +900,9 @@ mod tests {
             let (start, goal) = (Cell(next(cells)), Cell(next(cells)));
             let fx = Fixture { dist: DistTable::bfs(&grid, goal), grid: grid.clone(), start, goal };
             let cs = ConstraintSet::new(goal, cons.iter().copied());
-            let max_t = horizon(&grid, &cs);
-            let mut layer = vec![!cs.vertex_blocked(start, 0) && cs.may_rest(); cells as usize];
-            layer.iter_mut().enumerate().for_each(|(c, v)| *v &= c == start.idx());
-            let mut expected = None;
-            for t in 0..=max_t {
-                if t >= cs.earliest_goal_time() && layer[goal.idx()] {
-                    expected = Some(t);
-                    break;
-                }
-                let mut after = vec![false; cells as usize];
-                for c in (0..cells).map(Cell).filter(|c| layer[c.idx()]) {
-                    for v in std::iter::once(c).chain(grid.neighbors(c)) {
-                        if !cs.vertex_blocked(v, t + 1) && !cs.edge_blocked(c, v, t + 1) {
-                            after[v.idx()] = true;
-                        }
-                    }
-                }
-                layer = after;
-            }
+            // the goal, reached at or after its earliest goal time by the horizon
+            let reach = (cs.earliest_goal_time(), horizon(&grid, &cs));
+            let expected = crate::first_arrival(&grid, (start, goal), &cs, None, reach).filter(|_| cs.may_rest());
             let found = search.search(&query(&fx, &cs, &Cat::new(grid.num_cells()), 1.0));
             assert_eq!(found.as_ref().ok().map(|f| f.cost), expected, "{cons:?} from {start:?} to {goal:?}");
             failed += usize::from(expected.is_none());

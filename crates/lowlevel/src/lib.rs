@@ -58,3 +58,38 @@ pub(crate) fn random_constraints(
         })
         .collect()
 }
+
+/// The tests' reference for arrivals: a breadth-first search over every `(cell, t)` with
+/// no pruning, the first `t` in `from..=limit` at which the agent can stand on `target`
+/// (never entering it from `not_from`).
+#[cfg(test)]
+pub(crate) fn first_arrival(
+    grid: &mapf_core::Grid,
+    (start, target): (mapf_core::Cell, mapf_core::Cell),
+    cons: &ConstraintSet,
+    not_from: Option<mapf_core::Cell>,
+    (from, limit): (u32, u32),
+) -> Option<u32> {
+    if cons.vertex_blocked(start, 0) {
+        return None;
+    }
+    let mut layer = vec![start];
+    for t in 0..=limit {
+        if t >= from && layer.contains(&target) {
+            return Some(t);
+        }
+        let mut next = Vec::new();
+        for &c in &layer {
+            for v in std::iter::once(c).chain(grid.neighbors(c)) {
+                let closed = cons.vertex_blocked(v, t + 1)
+                    || cons.edge_blocked(c, v, t + 1)
+                    || (v == target && not_from == Some(c) && v != c);
+                if !closed && !next.contains(&v) {
+                    next.push(v);
+                }
+            }
+        }
+        layer = next;
+    }
+    None
+}
