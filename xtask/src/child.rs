@@ -259,12 +259,21 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // a signal from outside is an interruption, whether the child dies of it or exits
-        // 128 + its number as `mapf solve` does
-        for script in ["kill -TERM $$", "kill -INT $$", "kill -HUP $$", "exit 143", "exit 130"] {
+        // 128 + its number as `mapf solve` does (SIGINT and SIGHUP are sent below as wait
+        // statuses: a child inherits them ignored from a sweep started with `&` or nohup)
+        for script in ["kill -TERM $$", "exit 143", "exit 130", "exit 129"] {
             match run_child(sh, &args(script), Duration::from_secs(10), None) {
                 ChildOutcome::Interrupted { .. } => {}
                 other => panic!("{script}: {other:?}"),
             }
+        }
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::ExitStatusExt;
+            for (signal, stop) in [(1, true), (2, true), (15, true), (9, false), (11, false), (6, false)] {
+                assert_eq!(interrupted(ExitStatus::from_raw(signal)), stop, "signal {signal}");
+            }
+            assert!(!interrupted(ExitStatus::from_raw(142 << 8)));
         }
         match run_child(sh, &args("exit 142"), Duration::from_secs(10), None) {
             ChildOutcome::Died { how, .. } => assert_eq!(how, "exit code 142"),
