@@ -47,7 +47,7 @@ pub enum HlHeuristic {
     Wdg,
     /// [`HlHeuristic::Wdg`] over every pair in conflict, cardinal or not: a search for
     /// each, and a higher bound where pairs without a cardinal conflict still cost more
-    /// together than alone.
+    /// together than alone. Where they seldom do, it turns into `Wdg` ([`LOOSE_WINDOW`]).
     #[serde(rename = "wdg-all")]
     WdgAll,
 }
@@ -104,9 +104,22 @@ pub struct HeuristicCounters {
     /// Two-agent searches run, and pairs found in the cache.
     pub pair_searches: u64,
     pub pair_hits: u64,
+    /// Searches of pairs without a cardinal conflict (`wdg-all`), and those that found
+    /// an extra cost.
+    pub loose_searches: u64,
+    pub loose_paid: u64,
+    /// Whether `wdg-all` has stopped searching such pairs ([`LOOSE_WINDOW`]).
+    pub loose_stopped: bool,
     /// Nodes whose lower bound the heuristic raised.
     pub raised: u64,
 }
+
+/// `wdg-all` stops searching the pairs without a cardinal conflict once fewer than one
+/// in [`LOOSE_YIELD`] of a window of `LOOSE_WINDOW` such searches (one after another)
+/// found an extra cost: from then on the search is `wdg`'s (those pairs count 0, a valid
+/// bound), as cheap per node where they would not have paid.
+pub const LOOSE_WINDOW: u64 = 1000;
+pub const LOOSE_YIELD: u64 = 10;
 
 /// The key of a pair in the cache: the agents and a hash of each one's constraints.
 type PairKey = (u32, u32, u64, u64);
@@ -119,6 +132,8 @@ pub struct Heuristic {
     /// The two-agent search of the WDG heuristic, kept between pairs.
     pair: Option<Box<Expander>>,
     cache: HashMap<PairKey, PairBound>,
+    /// `loose_paid` when the current window of [`LOOSE_WINDOW`] began.
+    window_paid: u64,
     pub counters: HeuristicCounters,
 }
 
@@ -258,7 +273,7 @@ impl Heuristic {
                 _ if every => false,
                 _ => continue,
             };
-            if !cardinal && !every {
+            if !cardinal && (!every || self.counters.loose_stopped) {
                 continue;
             }
             if let Some(q) = self.pair_bound(p, node, a, b, cardinal, budget) {
@@ -343,12 +358,30 @@ impl Heuristic {
         // the cache keeps what the search found; a pair with a cardinal conflict under
         // these constraints pays at least 1 (`at_least`)
         let extra = joint.saturating_sub(ca as u64 + cb as u64).min(u32::MAX as u64) as u32;
+        if !cardinal {
+            self.count_loose(extra > 0);
+        }
         let q = PairBound { a, b, ca, cb, extra };
         if self.cache.len() >= PAIR_CACHE {
             self.cache.clear();
         }
         self.cache.insert(key, q);
         Some(at_least(q))
+    }
+
+    /// Counts a search of a pair without a cardinal conflict, and whether it `paid` (found
+    /// an extra cost); at the end of each window of [`LOOSE_WINDOW`] such searches, stops
+    /// them for good if fewer than one in [`LOOSE_YIELD`] paid.
+    fn count_loose(&mut self, paid: bool) {
+        let c = &mut self.counters;
+        c.loose_searches += 1;
+        c.loose_paid += u64::from(paid);
+        if c.loose_searches % LOOSE_WINDOW == 0 {
+            let in_window = c.loose_paid - std::mem::replace(&mut self.window_paid, c.loose_paid);
+            if in_window * LOOSE_YIELD < LOOSE_WINDOW {
+                c.loose_stopped = true;
+            }
+        }
     }
 }
 
@@ -607,6 +640,26 @@ mod tests {
     }
 
     /// A node with MDDs splits a cardinal conflict before an earlier one that is not.
+    #[test]
+    fn wdg_all_stops_searching_loose_pairs_after_a_window_that_seldom_paid() {
+        let mut h = Heuristic::default();
+        // windows in which one in ten pays, or more, keep the searches going
+        for i in 0..3 * LOOSE_WINDOW {
+            h.count_loose(i % LOOSE_YIELD == 0);
+        }
+        assert!(!h.counters.loose_stopped);
+        assert_eq!(
+            (h.counters.loose_searches, h.counters.loose_paid),
+            (3 * LOOSE_WINDOW, 3 * LOOSE_WINDOW / LOOSE_YIELD)
+        );
+        // one that pays one fewer stops them, and only at its end
+        for i in 0..LOOSE_WINDOW {
+            assert!(!h.counters.loose_stopped, "before the window's end ({i})");
+            h.count_loose(i % LOOSE_YIELD == 0 && i > 0);
+        }
+        assert!(h.counters.loose_stopped);
+    }
+
     #[test]
     fn a_cardinal_conflict_is_split_first() {
         use crate::node::{ConflictChoice, HlNode, SharedPath};
