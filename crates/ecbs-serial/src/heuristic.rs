@@ -376,7 +376,7 @@ impl Heuristic {
         let c = &mut self.counters;
         c.loose_searches += 1;
         c.loose_paid += u64::from(paid);
-        if c.loose_searches % LOOSE_WINDOW == 0 {
+        if c.loose_searches.is_multiple_of(LOOSE_WINDOW) {
             let in_window = c.loose_paid - std::mem::replace(&mut self.window_paid, c.loose_paid);
             if in_window * LOOSE_YIELD < LOOSE_WINDOW {
                 c.loose_stopped = true;
