@@ -355,12 +355,12 @@ impl Heuristic {
             Outcome::Solved(_) => hook.best.max(stats.lb.unwrap_or(0)),
             _ => hook.best,
         };
-        // the cache keeps what the search found; a pair with a cardinal conflict under
-        // these constraints pays at least 1 (`at_least`)
         let extra = joint.saturating_sub(ca as u64 + cb as u64).min(u32::MAX as u64) as u32;
         if !cardinal {
             self.count_loose(extra > 0);
         }
+        // the cache keeps what the search found; a pair with a cardinal conflict under
+        // these constraints pays at least 1 (`at_least`)
         let q = PairBound { a, b, ca, cb, extra };
         if self.cache.len() >= PAIR_CACHE {
             self.cache.clear();
@@ -639,7 +639,9 @@ mod tests {
         }
     }
 
-    /// A node with MDDs splits a cardinal conflict before an earlier one that is not.
+    /// The window rule of `wdg-all` (`LOOSE_WINDOW`): windows where one search in ten or
+    /// more found an extra cost keep the searches of pairs without a cardinal conflict
+    /// going; the first window with fewer stops them, at its end.
     #[test]
     fn wdg_all_stops_searching_loose_pairs_after_a_window_that_seldom_paid() {
         let mut h = Heuristic::default();
@@ -660,6 +662,7 @@ mod tests {
         assert!(h.counters.loose_stopped);
     }
 
+    /// A node with MDDs splits a cardinal conflict before an earlier one that is not.
     #[test]
     fn a_cardinal_conflict_is_split_first() {
         use crate::node::{ConflictChoice, HlNode, SharedPath};
