@@ -169,7 +169,7 @@ mod tests {
 
     #[test]
     fn arrivals_match_a_search_over_every_time_step() {
-        let grid = Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..");
+        let grid = crate::test_map();
         let cells = grid.num_cells() as u32;
         let mut next = crate::test_rng(0x2545_f491_4f6c_dd1d);
         let mut arrival = Arrival::new();

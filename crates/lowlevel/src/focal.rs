@@ -890,7 +890,7 @@ mod tests {
         // search at w = 1 fails exactly when no arrival on the goal at or after its
         // earliest goal time exists up to the horizon, and otherwise costs the first such
         // arrival (a breadth-first search over every time layer).
-        let grid = Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..");
+        let grid = crate::test_map();
         let cells = grid.num_cells() as u32;
         let mut next = crate::test_rng(0x9e37_79b9_7f4a_7c15);
         let mut search = FocalSearch::new();

@@ -33,6 +33,13 @@ pub(crate) fn test_rng(mut seed: u64) -> impl FnMut(u32) -> u32 {
     }
 }
 
+/// The small map with a few walls that the tests' random constraint sets are drawn on
+/// ([`random_constraints`]).
+#[cfg(test)]
+pub(crate) fn test_map() -> mapf_core::Grid {
+    mapf_core::Grid::from_ascii("......\n.@@.@.\n......\n.@....\n...@..")
+}
+
 /// The tests' random constraint sets on `grid`: fewer than `most` constraints at times
 /// below `times`, vertex, range and edge ones, and with `avoid` also, a third of them,
 /// ones that close a cell for good ([`Constraint::AvoidFrom`]).
