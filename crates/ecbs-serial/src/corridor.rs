@@ -17,8 +17,11 @@
 //! # The split
 //!
 //! Let `a` and `b` collide on the inside (a vertex or target conflict on it, or an edge
-//! conflict with a cell of it), neither starting inside, with `a` heading for end `e1`
-//! and `b` for the other end `e2` (where their paths next leave the inside). Under each
+//! conflict with a cell of it), with `a` heading for end `e1` and `b` for the other end
+//! `e2` (where their paths next leave the inside). An agent that starts inside enters
+//! the corridor at its start: the corridor is then the part between the two entries
+//! ([`Corridor::part`]), its ends those cells, and `k`, `e1` and `e2` are the part's (no
+//! split when the starts leave no cell between them). Under each
 //! agent's constraints in the node, other agents ignored ([`lowlevel::Arrival`]), let
 //!
 //! - `t3` be the earliest time `a` can stand on `e1`, and `t3'` the earliest when it
@@ -66,8 +69,9 @@
 //! Number the chain from `b`'s exit: `c_0 = e2`, `c_k = e1`. Take any plan satisfying
 //! the node's constraints, and suppose it breaks both children: `a` first stands on
 //! `e1` at `u1 <= t1` and `b` first on `e2` at `u2 <= t2`. Since `u1 < t3'`, `a`
-//! entered `e1` at `u1` from `c_{k-1}`, inside. It did not start inside and was not on
-//! `e1` before, so it came in from `e2 = c_0`: at the last time
+//! entered `e1` at `u1` from `c_{k-1}`, inside. It did not start inside (a part cut at
+//! its start has it start on `c_0`) and was not on `e1` before, so it came in from
+//! `e2 = c_0`: at the last time
 //! `s_a < u1` it was on `c_0`, it was inside throughout `(s_a, u1)`, and `u1 - s_a >= k`.
 //! Likewise `b` is on `c_k` at `s_b`, inside throughout `(s_b, u2)`, and on `c_0` at `u2`.
 //! If the intervals `[s_a, u1]` and `[s_b, u2]` overlap, the position `i` of `a` on the
@@ -140,6 +144,23 @@ impl Corridor {
         self.inside.contains(&c)
     }
 
+    /// The position of `c` along the chain (`ends[0]` is 0, `ends[1]` is
+    /// [`Corridor::length`]) if it is inside.
+    fn position(&self, c: Cell) -> Option<u32> {
+        self.inside.iter().position(|&x| x == c).map(|i| i as u32 + 1)
+    }
+
+    /// The part between positions `lo` and `hi` (`lo + 2 <= hi <= length`), a corridor of
+    /// its own: its inside touches the rest of the grid only through its two ends.
+    fn part(&self, lo: u32, hi: u32) -> Corridor {
+        let cell = |i: u32| match i {
+            0 => self.ends[0],
+            i if i == self.length() => self.ends[1],
+            i => self.inside[i as usize - 1],
+        };
+        Corridor { inside: self.inside[lo as usize..hi as usize - 1].to_vec(), ends: [cell(lo), cell(hi)] }
+    }
+
     /// The inside cell next to `end`.
     fn next_to(&self, end: Cell) -> Cell {
         if end == self.ends[0] { self.inside[0] } else { self.inside[self.inside.len() - 1] }
@@ -198,8 +219,8 @@ pub fn corridor_branches(
     let (pa, pb) = (paths[a as usize].as_ref(), paths[b as usize].as_ref());
     let outside = |x: u32| !corridor.holds(starts[x as usize]);
     let ends_inside = |p: &[Cell]| corridor.holds(p[p.len() - 1]);
-    let (e1, e2) = match (exit(&corridor, pa, conflict.t), exit(&corridor, pb, conflict.t)) {
-        (Some(e1), Some(e2)) if e1 != e2 && outside(a) && outside(b) => (e1, e2),
+    let (mut e1, mut e2) = match (exit(&corridor, pa, conflict.t), exit(&corridor, pb, conflict.t)) {
+        (Some(e1), Some(e2)) if e1 != e2 => (e1, e2),
         (Some(out), None) if ends_inside(pb) && outside(a) && outside(b) => {
             return target_in_corridor(&corridor, (a, pa), (b, pb), out, earliest);
         }
@@ -209,6 +230,21 @@ pub fn corridor_branches(
         }
         _ => return None,
     };
+    // An agent that starts inside enters the corridor at its start: the part between the
+    // two agents' entries is the corridor the split is about.
+    let starts_inside = !outside(a) || !outside(b);
+    let mut corridor = corridor;
+    if starts_inside {
+        let up = e1 == corridor.ends[1];
+        let (from_a, from_b) = (corridor.position(starts[a as usize]), corridor.position(starts[b as usize]));
+        let (from_lo, from_hi) = if up { (from_a, from_b) } else { (from_b, from_a) };
+        let (lo, hi) = (from_lo.unwrap_or(0), from_hi.unwrap_or(corridor.length()));
+        if hi < lo + 2 {
+            return None;
+        }
+        corridor = corridor.part(lo, hi);
+        (e1, e2) = if up { (corridor.ends[1], corridor.ends[0]) } else { (corridor.ends[0], corridor.ends[1]) };
+    }
     let k = corridor.length();
     // The current paths reach the exits and keep the constraints: no later than they do.
     let last = |p: &[Cell]| p.len() as u32;
@@ -353,6 +389,32 @@ mod tests {
         }
     }
 
+    /// Agents that start inside enter the corridor at their starts: the split is on the
+    /// part between them, its ends their starts (k = 2 here).
+    #[test]
+    fn agents_that_start_inside_split_on_the_part_between_their_starts() {
+        let [closed, round] = rooms();
+        // both start inside: t3 = t4 = 2 and no way round is shorter than t + k = 4
+        for (g, hi) in [(&closed, 4), (&round, 4)] {
+            let (at3, at5) = (g.cell_at(3, 1).unwrap(), g.cell_at(5, 1).unwrap());
+            let v = Conflict { t: 1, a: 0, b: 1, kind: ConflictKind::Vertex { cell: g.cell_at(4, 1).unwrap() } };
+            let (a, b) = (row(g, [3, 4, 5, 6, 7, 8]), row(g, [5, 4, 3, 2, 1, 0]));
+            let expect =
+                [(0, Constraint::Range { cell: at5, lo: 0, hi }), (1, Constraint::Range { cell: at3, lo: 0, hi })];
+            assert_eq!(split(g, &v, &[a.clone(), b.clone()]), Some(expect));
+            // only a starts inside: b comes in at the room's end (7, 1), k = 4, t3 = 4,
+            // t4 = 5, and both ways round are longer, so t1 = t4 + k, t2 = t3 + k
+            let b = row(g, [8, 7, 6, 5, 4, 3, 2, 1, 0]);
+            let v = Conflict { t: 2, a: 0, b: 1, kind: ConflictKind::Vertex { cell: g.cell_at(5, 1).unwrap() } };
+            let right = g.cell_at(7, 1).unwrap();
+            let expect = [
+                (0, Constraint::Range { cell: right, lo: 0, hi: 9 }),
+                (1, Constraint::Range { cell: at3, lo: 0, hi: 8 }),
+            ];
+            assert_eq!(split(g, &v, &[a, b]), Some(expect));
+        }
+    }
+
     #[test]
     fn no_corridor_split_unless_the_agents_cross() {
         let [g, _] = rooms();
@@ -365,9 +427,9 @@ mod tests {
         // b's goal is inside the corridor and a starts inside: no corridor-target split
         let b = row(&g, [8, 7, 6, 5, 4]);
         assert_eq!(split(&g, &v(2), &[row(&g, [2, 3, 4, 5, 6, 7]), b]), None);
-        // b starts inside
-        let b = row(&g, [5, 4, 3, 2, 1, 0]);
-        assert_eq!(split(&g, &v(1), &[row(&g, [3, 4, 5, 6, 7, 8]), b]), None);
+        // b starts inside, behind a: they do not cross
+        let b = row(&g, [2, 3, 4, 4, 5, 6, 7, 8]);
+        assert_eq!(split(&g, &v(2), &[row(&g, [3, 4, 5, 6, 7, 8]), b]), None);
         // a conflict in a room
         let room = g.cell_at(0, 1).unwrap();
         let c = Conflict { t: 1, a: 0, b: 1, kind: ConflictKind::Vertex { cell: room } };

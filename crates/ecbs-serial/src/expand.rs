@@ -107,14 +107,18 @@ pub struct ExpandCounters {
 /// it (a barrier's other cells; empty for every other split).
 #[derive(Clone, Debug)]
 struct Branch {
+    /// The agent the branch replans (first, with a guard).
     agent: u32,
     constraint: Constraint,
     more: Box<[Constraint]>,
+    /// A target split's guard of agent `b`'s goal: the constraints are on every agent
+    /// but `b` (`Some(b)`), and the child replans each one whose path breaks them.
+    guard: Option<u32>,
 }
 
 impl From<(u32, Constraint)> for Branch {
     fn from((agent, constraint): (u32, Constraint)) -> Branch {
-        Branch { agent, constraint, more: Box::default() }
+        Branch { agent, constraint, more: Box::default(), guard: None }
     }
 }
 
@@ -123,12 +127,32 @@ impl Branch {
     /// cells).
     fn barrier((agent, cons): (u32, Vec<Constraint>)) -> Branch {
         let (&constraint, more) = cons.split_first().expect("a barrier has a cell");
-        Branch { agent, constraint, more: more.into() }
+        Branch { agent, constraint, more: more.into(), guard: None }
+    }
+
+    /// The agents besides `self.agent` whose paths in `node` break a guard: on its cell
+    /// at its time or later (none without a guard).
+    fn guarded(&self, node: &HlNode) -> Vec<u32> {
+        let (Some(b), Constraint::AvoidFrom { cell, t }) = (self.guard, self.constraint) else {
+            return Vec::new();
+        };
+        let crosses = |p: &SharedPath| p.iter().skip(t as usize).any(|&c| c == cell);
+        (0..node.paths.len() as u32)
+            .filter(|&x| x != b && x != self.agent && crosses(&node.paths[x as usize]))
+            .collect()
     }
 
     fn all(&self) -> impl Iterator<Item = Constraint> + '_ {
         std::iter::once(self.constraint).chain(self.more.iter().copied())
     }
+}
+
+/// A child's paths, bounds, cost and conflicts while its guard's agents are replanned.
+struct Replanned {
+    paths: Vec<SharedPath>,
+    lbs: Vec<u32>,
+    cost: u64,
+    conflicts: Vec<Conflict>,
 }
 
 /// The scratch space of one low-level search: the search, its constraints and the CAT
@@ -378,10 +402,11 @@ impl Expander {
     /// [`Expander::reasoning`] asks for and that applies, else the plain one.
     fn branches(&mut self, conflict: &Conflict, node: &HlNode) -> [Branch; 2] {
         if self.reasoning.target
-            && let Some(b) = reasoning::target_branches(conflict, &node.paths, self.goals())
+            && let Some([crosser, rester]) = reasoning::target_branches(conflict, &node.paths, self.goals())
         {
             self.counters.target_splits += 1;
-            return b.map(Branch::from);
+            let guard = Branch { guard: Some(rester.0), ..Branch::from(crosser) };
+            return [guard, Branch::from(rester)];
         }
         if self.reasoning.corridor {
             let p = &*self.problem;
@@ -410,6 +435,39 @@ impl Expander {
             }
         }
         conflict.branches().map(Branch::from)
+    }
+
+    /// Replans, in `child`, each agent of `guarded` (their paths break `branch`'s guard)
+    /// under its constraints in `node` and the guard's, against the child's other paths
+    /// as they stand, and updates the child's cost, bounds and conflicts. Returns false
+    /// when one of them has no path (the child has no plan).
+    fn replan_guarded(
+        &mut self,
+        node: &HlNode,
+        branch: &Branch,
+        guarded: &[u32],
+        child: &mut Replanned,
+        budget: &Budget,
+    ) -> Result<bool, Stop> {
+        for &x in guarded {
+            let xi = x as usize;
+            let goal = self.problem.instance.goals[xi];
+            self.main.cons.reset(goal, branch.all().chain(node.constraints_of(x)));
+            self.main.cat.sync(&child.paths, Some(xi), same_path);
+            let found = match self.plan(xi, None, budget) {
+                Ok(f) => f,
+                Err(Failure::NoPath) => return Ok(false),
+                Err(Failure::Stopped(s)) => return Err(s),
+            };
+            let path: SharedPath = found.path.into();
+            child.conflicts.retain(|c| !c.involves(x));
+            child.conflicts.extend(conflicts_of(x, &path, &child.paths, self.main.cat.cat()));
+            child.conflicts.sort_unstable();
+            child.cost = child.cost - (child.paths[xi].len() as u64 - 1) + found.cost as u64;
+            child.lbs[xi] = found.lb.max(child.lbs[xi]);
+            child.paths[xi] = path;
+        }
+        Ok(true)
     }
 
     /// Splits `node` on its chosen conflict, or bypasses. `lb_min` is the current global
@@ -469,10 +527,12 @@ impl Expander {
             conflicts.extend(conflicts_of(agent, &new_path, &node.paths, cat));
             conflicts.sort_unstable();
             let lb_a = found.lb.max(node.lbs[a]);
-            let cost = node.cost_with(a, found.cost as u64);
+            let mut cost = node.cost_with(a, found.cost as u64);
             self.counters.generated += 1;
+            let guarded = branch.guarded(&node);
             let fewer = || (node.conflicts.len(), conflicts.len());
             if self.bypass
+                && guarded.is_empty()
                 && let Admission::Adopt { .. } =
                     bypass::admit(&node, a, found.cost as u64, self.problem.w, threshold, fewer)
             {
@@ -484,14 +544,39 @@ impl Expander {
                 self.counters.bypasses += 1;
                 return Ok(Expansion::Bypassed(node));
             }
-            let Branch { constraint, more, .. } = branch;
-            let link = Arc::new(ConstraintLink { agent, constraint, more, parent: node.constraints.clone() });
             let mut paths = node.paths.clone();
             paths[a] = new_path;
             let mut lbs = node.lbs.clone();
             lbs[a] = lb_a;
+            if !guarded.is_empty() {
+                let mut child = Replanned { paths, lbs, cost, conflicts };
+                if !self.replan_guarded(&node, &branch, &guarded, &mut child, budget)? {
+                    continue;
+                }
+                Replanned { paths, lbs, cost, conflicts } = child;
+                // bypass, as above, with every replanned path within w of its bound
+                let within = |x: usize| paths[x].len() as u64 - 1 <= threshold_of(self.problem.w, node.lbs[x] as u64);
+                if self.bypass
+                    && cost <= threshold
+                    && conflicts.len() < node.conflicts.len()
+                    && within(a)
+                    && guarded.iter().all(|&x| within(x as usize))
+                {
+                    node.paths = paths;
+                    node.cost = cost;
+                    node.conflicts = conflicts;
+                    self.counters.bypasses += 1;
+                    return Ok(Expansion::Bypassed(node));
+                }
+            }
+            let Branch { constraint, more, guard, .. } = branch;
+            let (owner, others) = (guard.unwrap_or(agent), guard.is_some());
+            let link =
+                Arc::new(ConstraintLink { agent: owner, others, constraint, more, parent: node.constraints.clone() });
+            let replanned = || std::iter::once(agent).chain(guarded.iter().copied()).map(|x| x as usize);
+            let raised: u64 = replanned().map(|x| (lbs[x] - node.lbs[x]) as u64).sum();
             let mut child = HlNode {
-                lb: node.lb - node.h - node.lbs[a] as u64 + lb_a as u64,
+                lb: node.lb - node.h + raised,
                 h: 0,
                 mdds: None,
                 pairs: None,
@@ -506,10 +591,10 @@ impl Expander {
             if self.heuristic != HlHeuristic::Zero {
                 // the other agents' constraints are the parent's, and so are their MDDs
                 // and the bounds of their pairs
-                // (shared until the child is evaluated, which drops `agent`'s)
+                // (shared until the child is evaluated, which drops the replanned ones')
                 child.mdds = node.mdds.clone();
                 child.pairs = node.pairs.clone();
-                child.stale = Some(agent);
+                child.stale = Some(replanned().map(|x| x as u32).collect());
                 // the child's plans are some of the parent's; its own heuristic waits
                 // until it is popped (`Expander::evaluate`)
                 let sum = child.lb;
@@ -519,5 +604,51 @@ impl Expander {
             children.push(child);
         }
         Ok(Expansion::Children(children))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conflict::ConflictKind;
+    use mapf_core::Grid;
+
+    /// A target split's guard child replans every agent that crosses the resting
+    /// agent's goal at the conflict's time or later, not only the one in the conflict,
+    /// and its constraint is on every agent but the resting one.
+    #[test]
+    fn a_target_split_guards_the_goal_against_every_later_crossing() {
+        // two rows of seven; agent 0 rests on (3, 0) from the start, agent 1 crosses it
+        // at t = 3 and agent 2 at t = 2 along the top row (w = 1: shortest paths only)
+        let grid = Arc::new(Grid::from_ascii(".......\n......."));
+        let starts = [(3, 0), (0, 0), (1, 0)];
+        let goals = [(3, 0), (6, 0), (5, 0)];
+        let instance = Instance::from_coords("guard", "two rows", grid.clone(), &starts, &goals).unwrap();
+        let goal = grid.cell_at(3, 0).unwrap();
+        let mut ex = Expander::new(Arc::new(Problem::new(instance, 1.0)), false, None);
+        ex.reasoning = Reasoning { target: true, ..Reasoning::default() };
+        let budget = Budget::unlimited();
+        let root = ex.root(&budget).unwrap();
+        let on_goal_from = |p: &SharedPath, t: usize| p.iter().skip(t).any(|&c| c == goal);
+        assert!(on_goal_from(&root.paths[1], 3) && on_goal_from(&root.paths[2], 2), "{:?}", root.paths);
+        let first = root.choose_conflict(ConflictChoice::Earliest).unwrap();
+        assert_eq!((first.a, first.b, first.t, first.kind), (2, 0, 2, ConflictKind::Target { cell: goal }));
+        let lb = root.lb;
+        let Ok(Expansion::Children(children)) = ex.expand(root, lb, &budget) else { panic!("no split") };
+        assert_eq!(children.len(), 2);
+        let guard = &children[0];
+        // both crossing agents go round by the bottom row: 4 + 2 and 6 + 2 moves
+        assert!(!on_goal_from(&guard.paths[1], 2) && !on_goal_from(&guard.paths[2], 2), "{:?}", guard.paths);
+        assert_eq!(guard.lbs, vec![0, 8, 6]);
+        assert_eq!((guard.lb, guard.cost), (14, 14));
+        assert!(guard.conflicts.is_empty(), "{:?}", guard.conflicts);
+        let avoid = Constraint::AvoidFrom { cell: goal, t: 2 };
+        for (agent, has) in [(0, false), (1, true), (2, true)] {
+            assert_eq!(guard.constraints_of(agent).any(|c| c == avoid), has, "agent {agent}");
+        }
+        // the other child lets the resting agent arrive later instead, and keeps the rest
+        let later = &children[1];
+        assert_eq!(later.constraints_of(0).collect::<Vec<_>>(), vec![Constraint::ArriveAfter { t: 2 }]);
+        assert_eq!(later.constraints_of(1).count() + later.constraints_of(2).count(), 0);
     }
 }

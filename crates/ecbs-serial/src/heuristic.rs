@@ -163,7 +163,7 @@ impl Heuristic {
         let n = node.paths.len();
         let mut mdds: Vec<Option<AgentMdd>> = node.mdds.as_deref().map_or_else(|| vec![None; n], <[_]>::to_vec);
         let mut pairs: Vec<PairBound> = node.pairs.as_deref().unwrap_or(&[]).to_vec();
-        if let Some(x) = node.stale.take() {
+        for x in node.stale.take().unwrap_or_default() {
             if let Some(m) = mdds.get_mut(x as usize) {
                 *m = None;
             }
@@ -335,7 +335,7 @@ impl Heuristic {
         let link = |agent: u32, list: &[Constraint], parent: Option<Arc<ConstraintLink>>| match list.split_first() {
             None => parent,
             Some((&constraint, more)) => {
-                Some(Arc::new(ConstraintLink { agent, constraint, more: more.into(), parent }))
+                Some(Arc::new(ConstraintLink { agent, others: false, constraint, more: more.into(), parent }))
             }
         };
         let chain = link(1, &cb_list, link(0, &ca_list, None));

@@ -14,10 +14,13 @@ use std::sync::Arc;
 pub type SharedPath = Arc<[Cell]>;
 
 /// One link of a node's constraint chain: the constraints its split added for one agent
-/// (one, or a rectangle split's barrier: docs/design.md 2.8), then the parent's chain.
+/// (one, or a rectangle split's barrier: docs/design.md 2.8), or for every agent but one
+/// (a target split's guard of a goal: docs/design.md 2.6), then the parent's chain.
 #[derive(Debug)]
 pub struct ConstraintLink {
     pub agent: u32,
+    /// The constraints are on every agent except `agent`, not on `agent`.
+    pub others: bool,
     pub constraint: Constraint,
     /// The split's other constraints on `agent`, after `constraint`: the rest of a
     /// barrier; empty (no allocation) for every other split.
@@ -26,6 +29,11 @@ pub struct ConstraintLink {
 }
 
 impl ConstraintLink {
+    /// Whether this link's constraints are on agent `x`.
+    pub fn applies_to(&self, x: u32) -> bool {
+        (self.agent == x) != self.others
+    }
+
     /// The constraints this link added.
     pub fn added(&self) -> impl Iterator<Item = Constraint> + '_ {
         std::iter::once(self.constraint).chain(self.more.iter().copied())
@@ -38,7 +46,7 @@ pub fn chain_of(link: Option<&ConstraintLink>, agent: u32) -> impl Iterator<Item
     std::iter::from_fn(move || {
         while let Some(l) = link {
             link = l.parent.as_deref();
-            if l.agent == agent {
+            if l.applies_to(agent) {
                 return Some(l);
             }
         }
@@ -78,9 +86,12 @@ pub struct HlNode {
     pub pairs: Option<Arc<[PairBound]>>,
     /// With a heuristic: the node waits for its own heuristic until it is popped
     /// (`crate::Expander::evaluate`), with its parent's lower bound and its parent's
-    /// `mdds` and `pairs`, shared instead of copied; this is its replanned agent, whose
-    /// entries in them are its parent's, dropped when the node is evaluated.
-    pub stale: Option<u32>,
+    /// `mdds` and `pairs`, shared instead of copied; these are its replanned agents
+    /// (one, or more after a target split's guard), whose entries in them are their
+    /// parent's, dropped when the node is evaluated. An agent that a guard constrains
+    /// without replanning keeps its parent's MDD: a superset of its own, which can only
+    /// find fewer conflicts cardinal, so the bound stays admissible.
+    pub stale: Option<Box<[u32]>>,
     /// Sum of the paths' arrival times.
     pub cost: u64,
     /// One per conflicting pair, its earliest.

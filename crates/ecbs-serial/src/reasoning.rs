@@ -2,7 +2,7 @@
 //! "Pairwise symmetry reasoning for multi-agent path finding search", 2021, in the
 //! bounded-suboptimal form of EECBS): the split of a conflict with an agent that rests
 //! on its goal into a length constraint on the resting agent and a range constraint on
-//! the other.
+//! every other agent.
 //!
 //! # The split
 //!
@@ -11,7 +11,9 @@
 //! `t = T_b`, the very step `b` arrives). The children are
 //!
 //! 1. for `b`: its final arrival is later than `t` ([`Constraint::ArriveAfter`]);
-//! 2. for `a`: it is never on `g` at any time `>= t` ([`Constraint::AvoidFrom`]).
+//! 2. for every agent but `b` (a *guard* of `g`): it is never on `g` at any time `>= t`
+//!    ([`Constraint::AvoidFrom`]). The expander replans `a` and every other agent whose
+//!    path is on `g` at `t` or later ([`crate::Expander::expand`]).
 //!
 //! # Why it is sound
 //!
@@ -26,16 +28,16 @@
 //!
 //! The plain split puts a vertex constraint `<g, t>` on each agent, and repeats itself
 //! when `a` then crosses `g` at `t + 1`, `t + 2`, ...: one split for every time step.
-//! Child 2 closes all those times at once.
+//! Child 2 closes all those times at once, for every agent that would cross `g`.
 //!
 //! # Why the bound holds
 //!
-//! Each child adds one constraint for one agent, which only removes paths, so its
-//! low-level `f_min` under the child's constraints is a lower bound on that agent's cost
-//! in any plan of the child, and the expander keeps `lbs[a] = max(f_min, parent's
-//! lbs[a])` and the path's cost `<= w * f_min` as for every split. So `cost_i <= w *
-//! lbs_i` holds in both children, and `LB <= OPT` because the optimal plan lies in one of
-//! them.
+//! Each child's constraints only remove paths, so the low-level `f_min` of each agent it
+//! replans is a lower bound on that agent's cost in any plan of the child, and the
+//! expander keeps `lbs[x] = max(f_min, parent's lbs[x])` and the path's cost `<= w *
+//! f_min` as for every split; an agent the guard constrains without replanning keeps its
+//! path and bound. So `cost_i <= w * lbs_i` holds in both children, and `LB <= OPT`
+//! because the optimal plan lies in one of them.
 
 use crate::conflict::{Conflict, ConflictKind};
 use lowlevel::Constraint;

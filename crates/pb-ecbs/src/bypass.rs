@@ -402,9 +402,17 @@ impl ParallelBypass {
         let mut lists = vec![Vec::new(); picks.len()];
         let mut link = node.constraints.as_deref();
         while let Some(l) = link {
-            let s = self.slot[l.agent as usize];
-            if s != u32::MAX {
-                lists[s as usize].extend(l.added());
+            if l.others {
+                for (list, &x) in lists.iter_mut().zip(picks) {
+                    if l.applies_to(x) {
+                        list.extend(l.added());
+                    }
+                }
+            } else {
+                let s = self.slot[l.agent as usize];
+                if s != u32::MAX {
+                    lists[s as usize].extend(l.added());
+                }
             }
             link = l.parent.as_deref();
         }
