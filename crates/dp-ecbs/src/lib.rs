@@ -393,7 +393,7 @@ mod tests {
         let corridor = Reasoning { corridor: true, ..none };
         let p = Distribution::Portfolio;
         let threads: Vec<_> = (0..5).map(|me| p.reasoning(me, target, corridor)).collect();
-        let both = Reasoning { target: true, corridor: true, rectangle: false };
+        let both = Reasoning { target: true, corridor: true, ..none };
         assert_eq!(threads, [target, both, target, both, target]);
         assert_eq!(p.reasoning(1, none, none), none, "no helper reasoning: the plain portfolio");
         assert_eq!(p.reasoning(3, none, Reasoning::ALL), Reasoning::ALL);

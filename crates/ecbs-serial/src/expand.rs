@@ -405,8 +405,9 @@ impl Expander {
             && let Some([crosser, rester]) = reasoning::target_branches(conflict, &node.paths, self.goals())
         {
             self.counters.target_splits += 1;
-            let guard = Branch { guard: Some(rester.0), ..Branch::from(crosser) };
-            return [guard, Branch::from(rester)];
+            let guard = self.reasoning.target_guard.then_some(rester.0);
+            let first = Branch { guard, ..Branch::from(crosser) };
+            return [first, Branch::from(rester)];
         }
         if self.reasoning.corridor {
             let p = &*self.problem;
@@ -626,7 +627,7 @@ mod tests {
         let instance = Instance::from_coords("guard", "two rows", grid.clone(), &starts, &goals).unwrap();
         let goal = grid.cell_at(3, 0).unwrap();
         let mut ex = Expander::new(Arc::new(Problem::new(instance, 1.0)), false, None);
-        ex.reasoning = Reasoning { target: true, ..Reasoning::default() };
+        ex.reasoning = Reasoning { target: true, target_guard: true, ..Reasoning::default() };
         let budget = Budget::unlimited();
         let root = ex.root(&budget).unwrap();
         let on_goal_from = |p: &SharedPath, t: usize| p.iter().skip(t).any(|&c| c == goal);

@@ -2,7 +2,7 @@
 //! "Pairwise symmetry reasoning for multi-agent path finding search", 2021, in the
 //! bounded-suboptimal form of EECBS): the split of a conflict with an agent that rests
 //! on its goal into a length constraint on the resting agent and a range constraint on
-//! every other agent.
+//! the other (or, with the guard, every other agent).
 //!
 //! # The split
 //!
@@ -11,16 +11,19 @@
 //! `t = T_b`, the very step `b` arrives). The children are
 //!
 //! 1. for `b`: its final arrival is later than `t` ([`Constraint::ArriveAfter`]);
-//! 2. for every agent but `b` (a *guard* of `g`): it is never on `g` at any time `>= t`
-//!    ([`Constraint::AvoidFrom`]). The expander replans `a` and every other agent whose
-//!    path is on `g` at `t` or later ([`crate::Expander::expand`]).
+//! 2. for `a`: it is never on `g` at any time `>= t` ([`Constraint::AvoidFrom`]); with
+//!    [`Reasoning::target_guard`], the same for every agent but `b` (a *guard* of `g`),
+//!    and the expander replans `a` and every other agent whose path is on `g` at `t` or
+//!    later ([`crate::Expander::expand`]).
+//!
 //!
 //! # Why it is sound
 //!
 //! Take any plan that satisfies the node's constraints. Either `b`'s final arrival in it
 //! is later than `t`, and the plan satisfies child 1; or it is at `t` or earlier, so `b`
 //! stands on `g` at every time from `t` on, and since the plan has no vertex or target
-//! conflict no other agent is on `g` at any of those times: the plan satisfies child 2.
+//! conflict no other agent is on `g` at any of those times: the plan satisfies child 2,
+//! with or without the guard.
 //! So every plan of the node is a plan of a child (the children may share plans: child 2
 //! does not bound `b`'s arrival), and no solution is lost. Both children exclude the
 //! conflict they split on: in child 1 `b`'s current path, which rests on `g` from `T_b <=
@@ -28,7 +31,8 @@
 //!
 //! The plain split puts a vertex constraint `<g, t>` on each agent, and repeats itself
 //! when `a` then crosses `g` at `t + 1`, `t + 2`, ...: one split for every time step.
-//! Child 2 closes all those times at once, for every agent that would cross `g`.
+//! Child 2 closes all those times at once (with the guard, for every agent that would
+//! cross `g`).
 //!
 //! # Why the bound holds
 //!
@@ -56,11 +60,15 @@ pub struct Reasoning {
     /// [`crate::rectangle::rectangle_branches`] (after the target and corridor splits,
     /// when more than one applies).
     pub rectangle: bool,
+    /// With `target`: the child that keeps the resting agent on its goal guards the goal
+    /// against every other agent, replanning each one that crosses it later, instead of
+    /// against the conflict's other agent alone (docs/design.md 2.6).
+    pub target_guard: bool,
 }
 
 impl Reasoning {
-    /// Every reasoning on.
-    pub const ALL: Reasoning = Reasoning { target: true, corridor: true, rectangle: true };
+    /// Every reasoning on (the target split without its guard).
+    pub const ALL: Reasoning = Reasoning { target: true, corridor: true, rectangle: true, target_guard: false };
 
     /// The reasonings on in either.
     pub fn or(self, other: Reasoning) -> Reasoning {
@@ -68,6 +76,7 @@ impl Reasoning {
             target: self.target || other.target,
             corridor: self.corridor || other.corridor,
             rectangle: self.rectangle || other.rectangle,
+            target_guard: self.target_guard || other.target_guard,
         }
     }
 }

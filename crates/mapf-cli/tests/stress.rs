@@ -117,6 +117,7 @@ fn random_solvers(rng: &mut ChaCha8Rng) -> Vec<(&'static str, f64, usize, Box<dy
             target: below(rng, 2) == 0,
             corridor: below(rng, 2) == 0,
             rectangle: below(rng, 2) == 0,
+            target_guard: below(rng, 2) == 0,
         },
         helper_heuristic: HlHeuristic::ALL[below(rng, HlHeuristic::ALL.len() as u64) as usize],
     };

@@ -128,6 +128,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_reasoning: Option<bool>,
 
+    /// With target reasoning: guard the resting agent's goal against every other agent, replanning each one that crosses it later (docs/design.md 2.6) [default: off]
+    #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_guard: Option<bool>,
+
     /// Split a conflict of two agents crossing a corridor by ranges on its ends (docs/design.md 2.7) [default: off; odd DP-ECBS threads: on]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -256,6 +261,7 @@ impl Default for SolverSpec {
             ll_cap: None,
             ll_greed: None,
             target_reasoning: None,
+            target_guard: None,
             corridor_reasoning: None,
             rectangle_reasoning: None,
             hl_heuristic: None,
@@ -318,6 +324,7 @@ impl SolverSpec {
             (opt("ll-cap", self.ll_cap), EVERY),
             (opt("ll-greed", self.ll_greed), EVERY),
             (opt("target-reasoning", self.target_reasoning.map(parse::on_off_name)), EVERY),
+            (opt("target-guard", self.target_guard.map(parse::on_off_name)), EVERY),
             (opt("corridor-reasoning", self.corridor_reasoning.map(parse::on_off_name)), EVERY),
             (opt("rectangle-reasoning", self.rectangle_reasoning.map(parse::on_off_name)), EVERY),
             (opt("hl-heuristic", self.hl_heuristic.map(HlHeuristic::name)), EVERY),
@@ -443,6 +450,7 @@ impl SolverSpec {
                 target: self.target_reasoning.unwrap_or(defaults.reasoning.target),
                 corridor: self.corridor_reasoning.unwrap_or(defaults.reasoning.corridor),
                 rectangle: self.rectangle_reasoning.unwrap_or(defaults.reasoning.rectangle),
+                target_guard: self.target_guard.unwrap_or(defaults.reasoning.target_guard),
             },
             high_level,
             heuristic: self.hl_heuristic.unwrap_or(defaults.heuristic),
@@ -461,6 +469,7 @@ impl SolverSpec {
                     target: self.target_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.target),
                     corridor: self.corridor_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.corridor),
                     rectangle: self.rectangle_reasoning.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.rectangle),
+                    target_guard: self.target_guard.unwrap_or(dp_ecbs::DEFAULT_HELPER_REASONING.target_guard),
                 },
                 helper_heuristic: self
                     .helper_heuristic
@@ -620,6 +629,10 @@ mod tests {
                 let spec = parse(&format!("--algo {algo} --target-reasoning {switch}")).unwrap();
                 assert_eq!(spec.target_reasoning, Some(switch == "on"));
                 assert!(spec.options().ends_with(&format!("--target-reasoning {switch}")), "{}", spec.options());
+                assert!(spec.build().is_ok(), "{algo}");
+                let spec = parse(&format!("--algo {algo} --target-guard {switch}")).unwrap();
+                assert_eq!(spec.target_guard, Some(switch == "on"));
+                assert!(spec.options().ends_with(&format!("--target-guard {switch}")), "{}", spec.options());
                 assert!(spec.build().is_ok(), "{algo}");
                 let spec = parse(&format!("--algo {algo} --corridor-reasoning {switch}")).unwrap();
                 assert_eq!(spec.corridor_reasoning, Some(switch == "on"));

@@ -122,12 +122,13 @@ fn fail<T>(msg: String) -> Result<T, TestCaseError> {
     Err(TestCaseError::fail(msg))
 }
 
-const OFF: Reasoning = Reasoning { target: false, corridor: false, rectangle: false };
-const TARGET: Reasoning = Reasoning { target: true, corridor: false, rectangle: false };
-const CORRIDOR: Reasoning = Reasoning { target: false, corridor: true, rectangle: false };
-const BOTH: Reasoning = Reasoning { target: true, corridor: true, rectangle: false };
-const RECTANGLE: Reasoning = Reasoning { target: false, corridor: false, rectangle: true };
-const ALL: Reasoning = Reasoning { target: true, corridor: true, rectangle: true };
+const OFF: Reasoning = Reasoning { target: false, corridor: false, rectangle: false, target_guard: false };
+const TARGET: Reasoning = Reasoning { target: true, ..OFF };
+const GUARDED: Reasoning = Reasoning { target: true, target_guard: true, ..OFF };
+const CORRIDOR: Reasoning = Reasoning { corridor: true, ..OFF };
+const BOTH: Reasoning = Reasoning { target: true, corridor: true, ..OFF };
+const RECTANGLE: Reasoning = Reasoning { rectangle: true, ..OFF };
+const ALL: Reasoning = Reasoning::ALL;
 
 /// Serial ECBS with `reasoning`, through the shell's own expander: the outcome and its
 /// stats (with the splits each reasoning made).
@@ -159,6 +160,7 @@ fn parallel(algo: Algo, w: f64, reasoning: Reasoning) -> SolverSpec {
         target_reasoning: Some(reasoning.target),
         corridor_reasoning: Some(reasoning.corridor),
         rectangle_reasoning: Some(reasoning.rectangle),
+        target_guard: Some(reasoning.target_guard),
         alpha: (algo == Algo::PbEcbs).then_some(1),
         ..SolverSpec::default()
     }
@@ -290,6 +292,14 @@ fn target_reasoning_keeps_the_bounds_on_corridor_maps() {
 #[test]
 fn target_reasoning_keeps_the_bounds_on_random_tiny_maps() {
     check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), runner(200), TARGET, (10, 0, 0));
+}
+
+/// The target split with its guard of the goal (every other agent kept off it), on the
+/// maps with corridors and pockets and on random tiny maps.
+#[test]
+fn the_guarded_target_split_keeps_the_bounds() {
+    check_all("built maps", built_cases(), runner(150), GUARDED, (50, 0, 0));
+    check_all("random tiny maps", cases(2..=5, 0.8, 1..=3, false), runner(100), GUARDED, (5, 0, 0));
 }
 
 /// Corridor reasoning alone on the maps with corridors.
