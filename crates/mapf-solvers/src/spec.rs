@@ -128,7 +128,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_reasoning: Option<bool>,
 
-    /// With target reasoning: guard the resting agent's goal against every other agent, replanning each one that crosses it later (docs/design.md 2.6) [default: off]
+    /// Target splits keep every other agent off the resting agent's goal (docs/design.md 2.6) [default: off]
     #[arg(long, value_name = "on|off", help_heading = TUNING, value_parser = parse::on_off())]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_guard: Option<bool>,
