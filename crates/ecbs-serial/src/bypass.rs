@@ -38,8 +38,21 @@ pub fn admit(
     threshold: u64,
     conflicts: impl FnOnce() -> (usize, usize),
 ) -> Admission {
-    let cost = node.cost_with(agent, path_cost);
-    if cost > threshold || path_cost > threshold_of(w, node.lbs[agent] as u64) {
+    admit_all(node, &[(agent, path_cost)], w, threshold, conflicts)
+}
+
+/// [`admit`] for paths of several agents at once, `(agent, path cost)` each (a target
+/// split's guard replans more than one): each path within `floor(w * lbs[agent])`, the
+/// node's cost with all of them within `threshold`, and fewer conflicts.
+pub fn admit_all(
+    node: &HlNode,
+    paths: &[(usize, u64)],
+    w: f64,
+    threshold: u64,
+    conflicts: impl FnOnce() -> (usize, usize),
+) -> Admission {
+    let cost = paths.iter().fold(node.cost, |c, &(x, cost_x)| c - (node.paths[x].len() as u64 - 1) + cost_x);
+    if cost > threshold || paths.iter().any(|&(x, cost_x)| cost_x > threshold_of(w, node.lbs[x] as u64)) {
         return Admission::OverBound;
     }
     match conflicts() {

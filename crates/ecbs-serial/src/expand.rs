@@ -555,13 +555,14 @@ impl Expander {
                     continue;
                 }
                 Replanned { paths, lbs, cost, conflicts } = child;
-                // bypass, as above, with every replanned path within w of its bound
-                let within = |x: usize| paths[x].len() as u64 - 1 <= threshold_of(self.problem.w, node.lbs[x] as u64);
+                let replanned: Vec<(usize, u64)> = std::iter::once(a)
+                    .chain(guarded.iter().map(|&x| x as usize))
+                    .map(|x| (x, paths[x].len() as u64 - 1))
+                    .collect();
+                let fewer = || (node.conflicts.len(), conflicts.len());
                 if self.bypass
-                    && cost <= threshold
-                    && conflicts.len() < node.conflicts.len()
-                    && within(a)
-                    && guarded.iter().all(|&x| within(x as usize))
+                    && let Admission::Adopt { .. } =
+                        bypass::admit_all(&node, &replanned, self.problem.w, threshold, fewer)
                 {
                     node.paths = paths;
                     node.cost = cost;
