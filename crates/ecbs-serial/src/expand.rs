@@ -147,14 +147,6 @@ impl Branch {
     }
 }
 
-/// A child's paths, bounds, cost and conflicts while its guard's agents are replanned.
-struct Replanned {
-    paths: Vec<SharedPath>,
-    lbs: Vec<u32>,
-    cost: u64,
-    conflicts: Vec<Conflict>,
-}
-
 /// The scratch space of one low-level search: the search, its constraints and the CAT
 /// of the node's other agents.
 #[derive(Debug)]
@@ -438,22 +430,15 @@ impl Expander {
         conflict.branches().map(Branch::from)
     }
 
-    /// Replans, in `child`, each agent of `guarded` (their paths break `branch`'s guard)
-    /// under its constraints in `node` and the guard's, against the child's other paths
-    /// as they stand, and updates the child's cost, bounds and conflicts. Returns false
-    /// when one of them has no path (the child has no plan).
-    fn replan_guarded(
-        &mut self,
-        node: &HlNode,
-        branch: &Branch,
-        guarded: &[u32],
-        child: &mut Replanned,
-        budget: &Budget,
-    ) -> Result<bool, Stop> {
+    /// Replans, in `child`, each agent of `guarded` (their paths break the child's guard)
+    /// under its constraints in the child, against the child's other paths as they
+    /// stand, and updates the child's cost, bounds and conflicts (not its `lb`). Returns
+    /// false when one of them has no path (the child has no plan).
+    fn replan_guarded(&mut self, child: &mut HlNode, guarded: &[u32], budget: &Budget) -> Result<bool, Stop> {
         for &x in guarded {
             let xi = x as usize;
             let goal = self.problem.instance.goals[xi];
-            self.main.cons.reset(goal, branch.all().chain(node.constraints_of(x)));
+            self.main.cons.reset(goal, child.constraints_of(x));
             self.main.cat.sync(&child.paths, Some(xi), same_path);
             let found = match self.plan(xi, None, budget) {
                 Ok(f) => f,
@@ -528,7 +513,7 @@ impl Expander {
             conflicts.extend(conflicts_of(agent, &new_path, &node.paths, cat));
             conflicts.sort_unstable();
             let lb_a = found.lb.max(node.lbs[a]);
-            let mut cost = node.cost_with(a, found.cost as u64);
+            let cost = node.cost_with(a, found.cost as u64);
             self.counters.generated += 1;
             let guarded = branch.guarded(&node);
             let fewer = || (node.conflicts.len(), conflicts.len());
@@ -549,36 +534,12 @@ impl Expander {
             paths[a] = new_path;
             let mut lbs = node.lbs.clone();
             lbs[a] = lb_a;
-            if !guarded.is_empty() {
-                let mut child = Replanned { paths, lbs, cost, conflicts };
-                if !self.replan_guarded(&node, &branch, &guarded, &mut child, budget)? {
-                    continue;
-                }
-                Replanned { paths, lbs, cost, conflicts } = child;
-                let replanned: Vec<(usize, u64)> = std::iter::once(a)
-                    .chain(guarded.iter().map(|&x| x as usize))
-                    .map(|x| (x, paths[x].len() as u64 - 1))
-                    .collect();
-                let fewer = || (node.conflicts.len(), conflicts.len());
-                if self.bypass
-                    && let Admission::Adopt { .. } =
-                        bypass::admit_all(&node, &replanned, self.problem.w, threshold, fewer)
-                {
-                    node.paths = paths;
-                    node.cost = cost;
-                    node.conflicts = conflicts;
-                    self.counters.bypasses += 1;
-                    return Ok(Expansion::Bypassed(node));
-                }
-            }
             let Branch { constraint, more, guard, .. } = branch;
             let (owner, others) = (guard.unwrap_or(agent), guard.is_some());
             let link =
                 Arc::new(ConstraintLink { agent: owner, others, constraint, more, parent: node.constraints.clone() });
-            let replanned = || std::iter::once(agent).chain(guarded.iter().copied()).map(|x| x as usize);
-            let raised: u64 = replanned().map(|x| (lbs[x] - node.lbs[x]) as u64).sum();
             let mut child = HlNode {
-                lb: node.lb - node.h + raised,
+                lb: 0, // below, once every replanned agent has its bound
                 h: 0,
                 mdds: None,
                 pairs: None,
@@ -590,6 +551,25 @@ impl Expander {
                 constraints: Some(link),
                 depth: node.depth + 1,
             };
+            let replanned = || std::iter::once(agent).chain(guarded.iter().copied()).map(|x| x as usize);
+            if !guarded.is_empty() {
+                if !self.replan_guarded(&mut child, &guarded, budget)? {
+                    continue;
+                }
+                let costs: Vec<(usize, u64)> = replanned().map(|x| (x, child.paths[x].len() as u64 - 1)).collect();
+                let fewer = || (node.conflicts.len(), child.conflicts.len());
+                if self.bypass
+                    && let Admission::Adopt { .. } = bypass::admit_all(&node, &costs, self.problem.w, threshold, fewer)
+                {
+                    node.paths = child.paths;
+                    node.cost = child.cost;
+                    node.conflicts = child.conflicts;
+                    self.counters.bypasses += 1;
+                    return Ok(Expansion::Bypassed(node));
+                }
+            }
+            let raised: u64 = replanned().map(|x| (child.lbs[x] - node.lbs[x]) as u64).sum();
+            child.lb = node.lb - node.h + raised;
             if self.heuristic != HlHeuristic::Zero {
                 // the other agents' constraints are the parent's, and so are their MDDs
                 // and the bounds of their pairs
